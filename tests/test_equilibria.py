@@ -152,13 +152,31 @@ def test_fig7b_reached_from_rest_first_then_the_zone():
     assert reached < zone_line < edge  # the point reached from rest first, then the zone and where the run stops in it
 
 
-def test_settle_many_is_settle_in_one_batch():
-    # independent path: settle() integrates the holding inputs with SciPy's RK45; settle_many freezes
-    # eq 6b (infinite time constant) in the compiled solver; both at rtol 1e-8
+def _scipy_held_run(x0_bml, act_i2, act_i1i3, maxwell_force, duration):
+    """Independent path: SciPy's RK45 on the model's quasi-static right-hand side with the holding
+    inputs of eq 6b (da/dt = 0 at the held activation), not the compiled solver."""
+    from scipy.integrate import solve_ivp
+
+    from buccalmass.dynamics import held_state, holding_inputs, rhs_quasi_static_at
+
+    y0 = held_state(P.rest_position + x0_bml * P.buccal_mass_length, act_i2, act_i1i3, maxwell_force, P)
+    u2, u13 = holding_inputs(act_i2, act_i1i3, P)
+    row = np.array([P]).view(np.ndarray)  # one-element parameter array, as rhs_quasi_static_at takes it
+    sol = solve_ivp(lambda t, y: rhs_quasi_static_at(y, u2, u13, row), (0.0, duration), y0, method="RK45", rtol=1e-8,
+                    atol=[1e-10, 1.0, 1e-12, 1e-12, 1e-8], max_step=0.05)
+    assert sol.status == 0
+    return _bml(sol.y[0, -1])
+
+
+def test_settle_many_agrees_with_an_independent_integrator():
+    # held_runs (compiled Dormand-Prince, eq 6b frozen by an infinite time constant) against SciPy's RK45
+    # with the holding inputs; both at rtol 1e-8, so they agree to ~1e-6 BML
     a2, a13 = E.maximal_activations()
     cases = [(0.0, a2, 0.0, 0.0), (0.2, 0.0, a13, 0.0), (0.3, 0.3, 0.2, 0.05)]
     batch = E.settle_many(*zip(*cases))
     for (x0, u, w, fm), b in zip(cases, batch):
-        ref = float(E.constant_activation_run(x0, u, w, duration=200.0, maxwell_force=fm, n_out=20)["x_bml"][-1])
-        assert b == pytest.approx(ref, abs=1e-6)
+        assert b == pytest.approx(_scipy_held_run(x0, u, w, fm, 200.0), abs=1e-6)
     assert batch[0] == pytest.approx(0.45, abs=0.005)  # paper Fig 7b: 0.45 BML from rest
+    # invariant: the output grid does not change the steps (dense output), so a trajectory's end is the settled position
+    run = E.constant_activation_run(0.3, 0.3, 0.2, maxwell_force=0.05, duration=200.0, n_out=20)
+    assert run["x_bml"][-1] == pytest.approx(batch[2], abs=1e-9)

@@ -59,10 +59,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from numba import njit
-from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
-from ..dynamics import S_FM, S_X, held_state, holding_inputs, net_force, quasi_static_velocity, rhs_quasi_static_at
+from ..dynamics import S_FM, S_X, held_state, net_force, quasi_static_velocity
 from ..errors import InputError, SolverError
 from ..forces import axial_forces
 from ..hinge import maxwell_damping, maxwell_stiffness
@@ -81,6 +80,7 @@ __all__ = [
     "settle",
     "settle_many",
     "constant_activation_run",
+    "held_runs",
     "basin_boundary",
     "equilibria_report",
 ]
@@ -443,9 +443,51 @@ def find_equilibria(act_i2: float, act_i1i3: float, params=None, *, x_range_bml=
 # --------------------------------------------------------------------------------------
 
 
+def held_runs(x0_bml, act_i2, act_i1i3, maxwell_force=0.0, params=None, *, duration: float = 200.0,
+              t_out=None, rtol: float = 1e-8) -> np.ndarray:
+    """Quasi-static runs at constant activation, in one compiled batch: states [SI] at ``t_out``.
+
+    Member i starts at rest at ``x0_bml[i]`` [BML] with Maxwell force ``maxwell_force[i]``
+    [N] and activations held at ``act_i2[i]``, ``act_i1i3[i]`` [-] (scalars are
+    broadcast) and runs ``duration`` [s].  The one solve pipeline's compiled
+    Dormand-Prince solver (:class:`~buccalmass.solvers.DormandPrince`) integrates the
+    model's one quasi-static right-hand side with the activations frozen: eq 6b's time
+    constant is set to infinity in the members' parameter records, so da/dt = 0 exactly
+    and Act stays at its held value.  ``t_out``: ascending output times [s] starting at 0
+    (default ``[0, duration]``).  Returns an array (member, time, state) in the order of
+    :mod:`buccalmass.dynamics` (X [m], V [m/s], a_I2, a_I1I3 [-], F_M [N]).
+
+    Raises
+    ------
+    SolverError
+        If a member fails (naming it).
+    """
+    from ..solvers import DormandPrince, Problem, Tolerances
+
+    x0, a2, a13, fm = np.broadcast_arrays(*(np.atleast_1d(np.asarray(v, dtype=float)) for v in (x0_bml, act_i2, act_i1i3, maxwell_force)))
+    n = x0.size
+    for a, what in ((a2, "I2 activation"), (a13, "I1/I3 activation")):
+        for v in a:
+            _check_activation(float(v), what)
+    p = _values(params)
+    P = np.repeat(np.asarray(p).reshape(1), n).view(np.recarray)  # one record per member, fields by name
+    P.activation_time_constant[:] = np.inf  # frozen activations: eq 6b with an infinite time constant
+    bml, rest = p.buccal_mass_length, p.rest_position
+    y0 = np.stack([held_state(rest + float(x) * bml, float(u), float(w), float(f), p) for x, u, w, f in zip(x0, a2, a13, fm)])
+    time = np.array([0.0, float(duration)]) if t_out is None else np.asarray(t_out, dtype=float)
+    problem = Problem("quasi-static", P, np.ascontiguousarray(y0), np.tile([0.0, float(duration)], (n, 1)), np.zeros((n, 1)),
+                      np.zeros((n, 1)), np.ones(n, dtype=np.int64), time, float(duration), Tolerances(rtol, rtol))
+    raw = DormandPrince(max_steps=1_000_000).solve(problem)
+    bad = np.flatnonzero(raw.status != "ok")
+    if bad.size:
+        raise SolverError(f"constant-activation run {int(bad[0])} of {n} from {x0[bad[0]]:g} BML failed: {raw.message[bad[0]]}")
+    return raw.states
+
+
 def constant_activation_run(x0_bml: float, act_i2: float, act_i1i3: float, params=None, *, duration: float = 10.0,
                             maxwell_force: float = 0.0, n_out: int = 400):
-    """Quasi-static motion at constant activation from X0, F_M(0) [N].
+    """Quasi-static motion at constant activation from X0, F_M(0) [N] (:func:`held_runs`,
+    output on a grid dense at the start, where the motion is fastest).
 
     Returns
     -------
@@ -461,20 +503,12 @@ def constant_activation_run(x0_bml: float, act_i2: float, act_i1i3: float, param
     a13 = _check_activation(act_i1i3, "I1/I3 activation")
     p = _values(params)
     bml, rest = p.buccal_mass_length, p.rest_position
-    # the model's one right-hand side, with the inputs that hold the activations constant
-    y0 = held_state(rest + float(x0_bml) * bml, a2, a13, float(maxwell_force), p)
-    u_i2, u_i1i3 = holding_inputs(a2, a13, p)
-    # Output on a grid dense at the start, where the motion is fastest.
-    t_eval = np.unique(np.concatenate([[0.0], np.geomspace(1e-4, duration, n_out)]))
-    row = np.array([p]).view(np.ndarray)  # one-element array: fast to pass from Python per evaluation
-    sol = solve_ivp(lambda t, y: rhs_quasi_static_at(y, u_i2, u_i1i3, row), (0.0, duration), y0,
-                    method="RK45", t_eval=t_eval, rtol=1e-8, atol=[1e-10, 1.0, 1e-12, 1e-12, 1e-8], max_step=0.05)
-    if sol.status != 0 or not np.all(np.isfinite(sol.y)):
-        raise SolverError(f"constant-activation run from {x0_bml:g} BML failed: {sol.message}")
-    x, fm = sol.y[S_X], sol.y[S_FM]
+    t = np.unique(np.concatenate([[0.0], np.geomspace(1e-4, duration, n_out)]))
+    states = held_runs(x0_bml, a2, a13, maxwell_force, p, duration=duration, t_out=t)[0]
+    x, fm = states[:, S_X], states[:, S_FM]
     v = np.array([quasi_static_velocity(xi, a2, a13, fi, p) for xi, fi in zip(x, fm)])
     return {
-        "time_s": sol.t,
+        "time_s": t,
         "x_bml": (x - rest) / bml,
         "v_m_s": v,
         "maxwell_force_n": fm,
@@ -488,52 +522,22 @@ def settle(x0_bml: float, act_i2: float, act_i1i3: float, params=None, *, durati
     relaxation coupled to X, has time constants of up to ~16 s (eigenvalues of
     :func:`linearise`).
     """
-    return float(constant_activation_run(x0_bml, act_i2, act_i1i3, params, duration=duration, n_out=20)["x_bml"][-1])
+    return float(settle_many(x0_bml, act_i2, act_i1i3, params=params, duration=duration)[0])
 
 
 def settle_many(x0_bml, act_i2, act_i1i3, maxwell_force=0.0, params=None, *, duration: float = 200.0,
                 rtol: float = 1e-8) -> np.ndarray:
-    """Long-time positions [BML] of many runs at constant activation, in one compiled batch.
-
-    Member i starts at rest at ``x0_bml[i]`` [BML] with Maxwell force
-    ``maxwell_force[i]`` [N] and activations held at ``act_i2[i]``, ``act_i1i3[i]``
-    [-] (scalars are broadcast) and runs ``duration`` [s] (as :func:`settle`).  The
-    compiled Dormand-Prince solver (:class:`~buccalmass.solvers.DormandPrince`)
-    integrates the model's one quasi-static right-hand side with the activations
-    frozen: eq 6b's time constant is set to infinity in the members' parameter
-    records, so da/dt = 0 exactly and Act stays at its held value (what
-    :func:`constant_activation_run` does with the holding inputs).  Agrees with
-    :func:`settle` to the tolerances (``tests/test_equilibria.py``).
+    """Long-time positions [BML] of many runs at constant activation, in one compiled batch
+    (:func:`held_runs` to ``duration`` [s]; arguments as there).
 
     Raises
     ------
     SolverError
         If a member fails (naming it).
     """
-    from ..params import record_array
-    from ..solvers import DormandPrince, Problem, Tolerances
-
-    x0, a2, a13, fm = np.broadcast_arrays(*(np.atleast_1d(np.asarray(v, dtype=float)) for v in (x0_bml, act_i2, act_i1i3, maxwell_force)))
-    n = x0.size
-    for a, what in ((a2, "I2 activation"), (a13, "I1/I3 activation")):
-        for v in a:
-            _check_activation(float(v), what)
-    params = params if isinstance(params, Parameters) else Parameters.default() if params is None else None
-    if params is None:
-        raise InputError("settle_many needs a Parameters object (or None for the defaults)")
-    P = record_array([params] * n)
-    P.activation_time_constant[:] = np.inf  # frozen activations: eq 6b with an infinite time constant
-    p = params.record
-    bml, rest = p.buccal_mass_length, p.rest_position
-    y0 = np.stack([held_state(rest + float(x) * bml, float(u), float(w), float(f), p) for x, u, w, f in zip(x0, a2, a13, fm)])
-    time = np.array([0.0, float(duration)])
-    problem = Problem("quasi-static", P, np.ascontiguousarray(y0), np.tile(time, (n, 1)), np.zeros((n, 1)), np.zeros((n, 1)),
-                      np.ones(n, dtype=np.int64), time, float(duration), Tolerances(rtol, rtol))
-    raw = DormandPrince(max_steps=1_000_000).solve(problem)
-    bad = np.flatnonzero(raw.status != "ok")
-    if bad.size:
-        raise SolverError(f"constant-activation run {int(bad[0])} of {n} from {x0[bad[0]]:g} BML failed: {raw.message[bad[0]]}")
-    return (raw.states[:, -1, S_X] - rest) / bml
+    p = _values(params)
+    states = held_runs(x0_bml, act_i2, act_i1i3, maxwell_force, p, duration=duration, rtol=rtol)
+    return (states[:, -1, S_X] - p.rest_position) / p.buccal_mass_length
 
 
 def basin_boundary(act_i1i3: float, params=None, *, act_i2: float = 0.0) -> float:

@@ -515,14 +515,16 @@ def constant_activation_run(x0_bml: float, act_i2: float, act_i1i3: float, param
     }
 
 
-def settle(x0_bml: float, act_i2: float, act_i1i3: float, params=None, *, duration: float = 200.0) -> float:
+def settle(x0_bml: float, act_i2: float, act_i1i3: float, params=None, *, duration: float = 200.0, rtol: float = 1e-10) -> float:
     """Long-time position [BML] of a run at constant activation from rest at ``x0_bml``.
 
     The default duration is long because the slowest mode, the Maxwell element's
     relaxation coupled to X, has time constants of up to ~16 s (eigenvalues of
-    :func:`linearise`).
+    :func:`linearise`).  ``rtol`` 1e-10: the reported positions (the equilibria
+    report, summary.json) are then within 1e-10 BML of their rtol-1e-12 limit
+    (measured: I1/I3 at maximal activation from rest, -0.0736345339 BML).
     """
-    return float(settle_many(x0_bml, act_i2, act_i1i3, params=params, duration=duration)[0])
+    return float(settle_many(x0_bml, act_i2, act_i1i3, params=params, duration=duration, rtol=rtol)[0])
 
 
 def settle_many(x0_bml, act_i2, act_i1i3, maxwell_force=0.0, params=None, *, duration: float = 200.0,

@@ -1,5 +1,6 @@
-"""The error contract in real subprocesses (issue 13): each bad value exits 2 with ONE line that
-names the option (in the user's words) and leaves nothing behind; provenance, --version, --help."""
+"""The error contract (issue 13): each bad value exits 2 with ONE line that names the option (in
+the user's words) and leaves nothing behind (some cases in real subprocesses, the rest in this
+process, which is faster and checks the same); provenance, --version, --help."""
 
 import json
 import os
@@ -54,17 +55,42 @@ def _inputs(d: Path) -> None:
     (d / "rec1k.csv").write_text("time_s,I2_EMG,BN2_ENG\n" + rows + "\n")
 
 
+#: Cases also run as real processes (`python -m buccalmass`): the contract holds outside pytest too.
+IN_A_PROCESS = {"missing-out", "pulses", "reproduce-params", "recording-short-row"}
+
+
+def _in_this_process(argv, cwd: Path) -> tuple[int, str]:
+    """(exit code, stderr) of ``buccalmass ARGV`` run in this process, in folder ``cwd``."""
+    import contextlib
+    import io
+
+    from buccalmass.cli import main
+
+    err = io.StringIO()
+    here = os.getcwd()
+    os.chdir(cwd)
+    try:
+        with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(err), pytest.raises(SystemExit) as info:
+            main(argv)
+            raise SystemExit(0)
+    finally:
+        os.chdir(here)
+    return info.value.code, err.getvalue()
+
+
 @pytest.fixture(scope="module")
 def results(tmp_path_factory):
-    """Run every bad case at once (each is one short process)."""
-    procs = {}
+    """Every bad case: those of IN_A_PROCESS as real processes (started at once), the others in this one."""
+    procs, out = {}, {}
     for name, (argv, _) in BAD.items():
         d = tmp_path_factory.mktemp(name)
         _inputs(d)
         args = [a.replace("{d}", str(d)) for a in argv]
-        procs[name] = (d, subprocess.Popen([sys.executable, "-m", "buccalmass", *args], env=ENV, cwd=d,
-                                           stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True))
-    out = {}
+        if name in IN_A_PROCESS:
+            procs[name] = (d, subprocess.Popen([sys.executable, "-m", "buccalmass", *args], env=ENV, cwd=d,
+                                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True))
+        else:
+            out[name] = (*_in_this_process(args, d), d)
     for name, (d, proc) in procs.items():
         _, err = proc.communicate(timeout=300)
         out[name] = (proc.returncode, err, d)
@@ -117,10 +143,10 @@ def test_provenance_after_set(tmp_path):
 def test_provenance_of_folder_outputs(tmp_path):
     import xarray as xr
 
-    proc = _run("timing-map", "--grid", "3", "--set", "i1i3_max_force=0.5", "--out", "tm", cwd=tmp_path)
+    proc = _run("bifurcation", "--levels", "0,0.8", "--set", "i1i3_max_force=0.5", "--out", "bf", cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
     assert "{" not in proc.stdout and "Frozen" not in proc.stdout  # no raw Python repr
-    attrs = xr.open_dataset(tmp_path / "tm" / "timing_map.nc").attrs
+    attrs = xr.open_dataset(tmp_path / "bf" / "bifurcation_i1i3.nc").attrs
     assert attrs["parameter_i1i3_max_force"] == 0.5 and "--set i1i3_max_force=0.5" in attrs["command"]
 
 

@@ -96,13 +96,13 @@ def server():
 
 
 @pytest.fixture(scope="module")
-def browser(server):
+def browser(server, tmp_path_factory):
     webdriver = pytest.importorskip("selenium.webdriver")
     from selenium.webdriver.chrome.service import Service
 
     options = webdriver.ChromeOptions()
     options.binary_location = str(CHROMIUM)
-    profile = tempfile.mkdtemp(prefix="bm-chromium-")
+    profile = tmp_path_factory.mktemp("chromium-profile")  # pytest's temporary folder, not a stray one in /tmp
     for arg in ("--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking", "--disable-component-update",
                 "--disable-sync", "--no-first-run", f"--user-data-dir={profile}", "--window-size=1400,1000",
                 "--host-resolver-rules=MAP * ~NOTFOUND , EXCLUDE 127.0.0.1"):  # no host but this one: offline

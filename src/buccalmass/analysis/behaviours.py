@@ -203,6 +203,22 @@ _TRUTH_FIELDS = ("behaviour", "seed", "cycle_s", "i2_on_s", "i2_off_s", "peak_pr
                  "large_onset_s", "emg_burst_amplitude_v", "eng_gain")
 
 
+def _cut_at(run: xr.Dataset, duration: float) -> xr.Dataset:
+    """``run`` up to ``duration`` [s]: its samples at t <= duration and, if the last is earlier,
+    one more at ``duration`` linearly interpolated between the samples around it."""
+    t = run["time"].values
+    j = int(np.searchsorted(t, duration + 1e-12, side="right"))  # samples at t <= duration
+    if t[j - 1] >= duration - 1e-12 or j == t.size:
+        return run.isel(time=slice(0, j))
+    w = (duration - t[j - 1]) / (t[j] - t[j - 1])
+    part = run.isel(time=slice(0, j + 1)).copy(deep=True)
+    for name, var in part.data_vars.items():
+        if "time" in var.dims and np.issubdtype(var.dtype, np.floating):
+            a = np.moveaxis(var.values, var.get_axis_num("time"), 0)  # a view: written in place
+            a[-1] = (1.0 - w) * a[-2] + w * a[-1]
+    return part.assign_coords(time=("time", np.append(t[:j], duration), run["time"].attrs))
+
+
 def _simulate_members(stimuli: Sequence, params: Parameters | None, form: str, durations: Sequence[float]) -> list[xr.Dataset]:
     """The one call to the solve layer of this module: every stimulus in ONE batch.
 
@@ -224,24 +240,18 @@ def _simulate_members(stimuli: Sequence, params: Parameters | None, form: str, d
     a0 = params["activation_offset"]
     out = []
     for b, d in enumerate(durations):
-        run = ds.isel(member=b)
-        t = run["time"].values
-        part = run.isel(time=np.flatnonzero(t <= d + 1e-12))
-        if part["time"].values[-1] < d - 1e-12:
-            timed = [k for k, v in run.data_vars.items() if "time" in v.dims]
-            tail = run[timed].interp(time=[d])
-            part = xr.concat([part, tail], dim="time", data_vars="minimal", coords="minimal", compat="override")
+        part = _cut_at(ds.isel(member=b), d)
         t = part["time"].values
         peak, peak_t, impulse = protraction_summary(t, part["x_bml"].values, part["f_i1i3_n"].values)
         active, active_t = active_summary(t, part["a_i1i3"].values - a0, part["f_i1i3_active_n"].values)
         part = part.assign(
-            peak_protraction_bml=((), float(peak), run["peak_protraction_bml"].attrs),
-            peak_time_s=((), float(peak_t), run["peak_time_s"].attrs),
-            i1i3_protraction_impulse_ns=((), float(impulse), run["i1i3_protraction_impulse_ns"].attrs),
-            i1i3_protracts=((), bool(i1i3_protracts(float(impulse))), run["i1i3_protracts"].attrs),
-            i1i3_active_impulse_ns=((), float(active), run["i1i3_active_impulse_ns"].attrs),
-            i1i3_active_time_s=((), float(active_t), run["i1i3_active_time_s"].attrs),
-            solver_i1i3_active_impulse_ns=((), float(run["i1i3_active_impulse_ns"]),
+            peak_protraction_bml=((), float(peak), part["peak_protraction_bml"].attrs),
+            peak_time_s=((), float(peak_t), part["peak_time_s"].attrs),
+            i1i3_protraction_impulse_ns=((), float(impulse), part["i1i3_protraction_impulse_ns"].attrs),
+            i1i3_protracts=((), bool(i1i3_protracts(float(impulse))), part["i1i3_protracts"].attrs),
+            i1i3_active_impulse_ns=((), float(active), part["i1i3_active_impulse_ns"].attrs),
+            i1i3_active_time_s=((), float(active_t), part["i1i3_active_time_s"].attrs),
+            solver_i1i3_active_impulse_ns=((), float(part["i1i3_active_impulse_ns"]),
                                            {"units": "N s", "long_name": "the solver's own value of i1i3_active_impulse_ns over the batch's whole run"}),
         )
         part.attrs["duration_s"] = d

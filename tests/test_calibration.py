@@ -5,15 +5,20 @@ import pytest
 from buccalmass.calibration import TARGET_I2_LIMIT_BML, TARGET_TRANSITION_BML, calibrate, rest_net_force
 
 
-def test_shipped_values_are_the_calibration(params):
-    c = calibrate(params)
+@pytest.fixture(scope="module")
+def calibration(params):
+    return calibrate(params)  # a few seconds: once for the module
+
+
+def test_shipped_values_are_the_calibration(params, calibration):
+    c = calibration
     assert params["buccal_mass_length"] == pytest.approx(c.buccal_mass_length, rel=1e-8)
     assert params["hinge_zero_position"] == pytest.approx(c.hinge_zero_position, rel=1e-8)
     assert params["rest_position"] == pytest.approx(c.rest_position, rel=1e-8)
 
 
-def test_conditions_hold(params):
-    c = calibrate(params)
+def test_conditions_hold(params, calibration):
+    c = calibration
     assert abs(rest_net_force(params)) < 1e-9  # condition 1 [N]
     assert c.transition_bml == pytest.approx(TARGET_TRANSITION_BML)  # condition 2
     assert c.i2_limit_bml == pytest.approx(TARGET_I2_LIMIT_BML, abs=1e-6)  # condition 3

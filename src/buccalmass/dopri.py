@@ -29,30 +29,35 @@ dt and T_A = ∫ dt, both over the time where Act_I1I3 > 0 (the summary's
 integrand is discontinuous, so it is not integrated by the stages but accumulated
 per accepted step from the crossing of a_I1I3 = a_0 located on the dense output.
 
-Inputs, segments, events, pauses (the seam for inputs that depend on the state)
---------------------------------------------------------------------------------
-A run's input description is a list of segments: boundaries ``edges[0..n_seg]``
-[s] and the stimulation frequencies on each segment [Hz] (→ the inputs u of eq
-6a, :func:`buccalmass.dynamics.activation_inputs`).  :func:`advance` carries
-the whole integrator state in two arrays (``work``: the vector y and the FSAL
-stage; ``carry``: time, step size, controller memory, counters, the output
-index and the peak tracker, indices ``C_*``) and stops
+Inputs, segments, events, pauses (inputs that depend on the state are one more input)
+-------------------------------------------------------------------------------------
+There is one step loop, :func:`integrate`: it integrates from the carried state to an end
+time with the inputs held and stops early at an *event*, a zero of a switching function g
+evaluated on the dense output, located by the one locator :func:`locate_zero` (Illinois, to
+``EVENT_TIME_TOLERANCE`` [s]); the state is set to the dense output there and the next call
+restarts with a new first stage, exactly as at a breakpoint.  It is ``inline="always"`` and
+takes the rates function and g as arguments, so each caller compiles its own copy with them
+bound (numba caches it; a function passed to a separately compiled function it would not).
+Two thin callers:
 
-* at the end of the last segment (``status`` OK),
-* at a *state event*: a sign change of ``y[event_component] - event_level`` in
-  the direction ``event_direction`` (+1 rising, -1 falling, 0 both) located on
-  the dense output by bisection to ``EVENT_TIME_TOLERANCE`` [s]; the state is
-  set to the dense output there, the output samples up to the event are
-  written, and ``status`` is EVENT.  The caller (a controller) may then give a
-  new input description from that time on and call :func:`advance` again: the
-  integration restarts there exactly as at a breakpoint (a new first stage);
-* at ``t_pause`` [s] after the step that passes it (``status`` PAUSED): calling
-  again continues with the same steps as an uninterrupted run (the FSAL stage
-  and the controller memory are carried), so a progress bar costs nothing in
-  accuracy.
+* the open loop, :func:`advance`: a run's input description is a list of segments,
+  boundaries ``edges[0..n_seg]`` [s] and the stimulation frequencies on each segment [Hz]
+  (→ the inputs u of eq 6a, :func:`buccalmass.dynamics.activation_inputs`); one
+  :func:`integrate` per segment, with g = :func:`level_crossing` (a sign change of
+  ``y[event_component] - event_level`` in ``event_direction``, +1 rising, -1 falling, 0
+  both; none with component < 0).  The integrator's state lives in two arrays (``work``: the
+  vector y and the FSAL stage; ``carry``: time, step size, controller memory, counters, the
+  output index and the peak tracker, indices ``C_*``) and :func:`advance` returns at the end
+  (``status`` OK), at an event (EVENT: the caller may give a new input description from that
+  time on and call again) or at ``t_pause`` [s] after the step that passes it (PAUSED:
+  calling again continues with the same steps as an uninterrupted run, so a progress bar
+  costs nothing in accuracy);
+* the closed loop, :func:`buccalmass.control.kernel._member`: advance with the motor
+  outputs held until an event (g = the largest comparator switching function) or an input
+  breakpoint -> the controller settles -> new motor outputs -> advance again.
 
-At every segment boundary the integration restarts (new first stage) and lands
-exactly on the boundary: the inputs jump there.
+At every segment boundary the integration restarts (new first stage) and lands exactly on
+the boundary: the inputs jump there.
 """
 
 from __future__ import annotations
@@ -67,7 +72,7 @@ from .forces import i1i3_active_axial_force, muscle_axial_forces, muscle_state
 from .muscle import active_fraction
 from .summary import moves_peak_time
 
-__all__ = ["advance", "run_members", "new_carry", "N_WORK", "OK", "MAX_STEPS", "NOT_FINITE", "STEP_TOO_SMALL", "EVENT", "PAUSED"]
+__all__ = ["advance", "integrate", "locate_zero", "level_crossing", "run_members", "new_carry", "fresh_carry", "first_sample", "N_WORK", "OK", "MAX_STEPS", "NOT_FINITE", "STEP_TOO_SMALL", "EVENT", "PAUSED"]
 
 # Status codes of a run.
 OK, MAX_STEPS, NOT_FINITE, STEP_TOO_SMALL, EVENT, PAUSED, RUNNING = 0, 1, 2, 3, 4, 5, -1
@@ -118,7 +123,7 @@ def _rates(t, y, args, out):
     state = muscle_state(y[S_X], active_fraction(y[S_A_I2], a0), act_i1i3, p)
     out[Q] = muscle_axial_forces(state, v, p)[1]
     out[Q_ACTIVE] = i1i3_active_axial_force(state, v, p) if act_i1i3 > 0.0 else 0.0
-    out[T_ACTIVE] = 0.0  # accumulated per step from the dense output (_active_time)
+    out[T_ACTIVE] = 0.0  # accumulated per step from the dense output (_indicator_time)
 
 
 @njit(cache=True, inline="always")
@@ -210,12 +215,15 @@ def _rejected_step_size(h, err):
 
 
 @njit(cache=True)
-def _emit(t, h, t_new, at_end, y, yn, k, r5, t_out, p, summary_only, states_out, carry):
-    """Write the output samples in (t, t_new] from the dense output (``yn`` at
-    ``t_new`` itself if ``at_end``, the step's end); track the peak (plateau rule of
-    :func:`buccalmass.summary.moves_peak_time`)."""
+def _emit(t, h, t_new, at_end, y, yn, k, r5, t_out, p, summary_only, states_out, carry, q_comp):
+    """Write the output samples in (t, t_new] from the dense output (``yn`` at ``t_new``
+    itself if ``at_end``, the step's end): components 0..states_out.shape[1]-1 unless
+    ``summary_only``; track the peak of X (plateau rule of
+    :func:`buccalmass.summary.moves_peak_time`) and, if ``q_comp`` >= 0, component
+    ``q_comp`` at the peak's time (the open loop's impulse Q)."""
     bml = p.buccal_mass_length
     rest = p.rest_position
+    n_save = states_out.shape[1]
     j = int(carry[C_J_OUT])
     while j < t_out.size and t_out[j] <= t_new:
         tj = t_out[j]
@@ -223,12 +231,12 @@ def _emit(t, h, t_new, at_end, y, yn, k, r5, t_out, p, summary_only, states_out,
         if at_end and tj == t_new:
             xm = yn[S_X]
             if not summary_only:
-                for i in range(N_STATE):
+                for i in range(n_save):
                     states_out[j, i] = yn[i]
-            q = yn[Q]
+            q = yn[q_comp] if q_comp >= 0 else 0.0
         else:
             if not summary_only:
-                for i in range(N_STATE):
+                for i in range(n_save):
                     states_out[j, i] = _dense(i, th, h, y, yn, k, r5)
                 xm = states_out[j, S_X]
             else:
@@ -239,72 +247,229 @@ def _emit(t, h, t_new, at_end, y, yn, k, r5, t_out, p, summary_only, states_out,
         if moves_peak_time(xb, carry[C_ANCHOR]):
             carry[C_ANCHOR] = xb
             carry[C_PEAK_T] = tj
-            carry[C_PEAK_Q] = q if not math.isnan(q) else _dense(Q, th, h, y, yn, k, r5)
+            if q_comp >= 0:
+                carry[C_PEAK_Q] = q if not math.isnan(q) else _dense(q_comp, th, h, y, yn, k, r5)
         j += 1
     carry[C_J_OUT] = j
 
 
 @njit(cache=True, inline="always")
-def locate_zero(g, args, g0, t, h, y, yn, k, r5):
-    """Fraction th in (0, 1] of the step where ``g`` leaves the sign of ``g0`` (its value at
-    th = 0), located by bisection on the step's dense output to a bracket of
-    :data:`EVENT_TIME_TOLERANCE` [s]; the caller has checked that it does by th = 1.
+def locate_zero(g, gargs, lo, g_lo, hi, g_hi, t, h, y, yn, k, r5, ye, n):
+    """Fraction th in (lo, hi] of the step where the switching function ``g`` first becomes
+    positive, given g(lo) = ``g_lo`` <= 0 <= g(hi) = ``g_hi``: the package's one event locator.
 
-    ``g(th, t, h, y, yn, k, r5, args)`` evaluates the switching function on the dense output
-    (:func:`_dense`) at t + th h (here one state component against a level,
-    :func:`_component_minus_level`).  Inlined like :func:`_step`, for ``g``.
+    ``g(t, state, gargs)`` [any unit] is evaluated on the step's dense output (:func:`_dense`,
+    components 0..n-1 into the scratch ``ye``) at t + th h [s].  The Illinois method (regula
+    falsi with the value at a twice-kept end halved; Dahlquist & Björck, *Numerical Methods*,
+    §6.2) with a bisection every 8th iteration, to a bracket of :data:`EVENT_TIME_TOLERANCE`
+    [s] whose right end, returned, is past the zero (g > 0; ``hi`` itself if ``g_hi`` = 0): a
+    controller's comparator flips there.  A point where g is exactly 0 counts as not yet past
+    it (the iterates often land on the zero exactly); from such a point the next try is half a
+    tolerance further.  Why Illinois and not bisection: docs/numerics.md.  Inlined like
+    :func:`_step`, for ``g``.
     """
-    lo, hi = 0.0, 1.0
-    while (hi - lo) * h > EVENT_TIME_TOLERANCE:
-        mid = 0.5 * (lo + hi)
-        gm = g(mid, t, h, y, yn, k, r5, args)
-        if (gm < 0.0) == (g0 < 0.0) and gm != 0.0:
-            lo = mid
+    if g_hi == 0.0:
+        return hi
+    a, fa, b, fb = lo, g_lo, hi, g_hi
+    side = 0
+    it = 0
+    nudge = True
+    while (b - a) * h > EVENT_TIME_TOLERANCE:
+        if fa == 0.0 and nudge:
+            tq = min(a + 0.5 * EVENT_TIME_TOLERANCE / h, 0.5 * (a + b))
+            nudge = False
         else:
-            hi = mid
-    return hi
+            tq = b - fb * (b - a) / (fb - fa)
+            if it % 8 == 7 or not (a < tq < b):
+                tq = 0.5 * (a + b)
+        it += 1
+        for i in range(n):
+            ye[i] = _dense(i, tq, h, y, yn, k, r5)
+        ft = g(t + tq * h, ye, gargs)
+        if ft > 0.0:
+            b, fb = tq, ft
+            if side == 1:
+                fa *= 0.5
+            side = 1
+        else:
+            if ft == 0.0:
+                nudge = True
+            a, fa = tq, ft
+            if side == -1:
+                fb *= 0.5
+            side = -1
+    return b
 
 
 @njit(cache=True)
-def _component_minus_level(th, t, h, y, yn, k, r5, args):
-    """y[component] - level on the dense output at t + th h (``args = (component, level)``)."""
-    component, level = args
-    return _dense(component, th, h, y, yn, k, r5) - level
+def level_crossing(t, ye, args):
+    """Switching function of one state component crossing a level, for :func:`locate_zero`.
 
-
-@njit(cache=True)
-def _locate_event(t, h, y, yn, k, r5, component, level, direction):
-    """Fraction th in (0, 1] of the step where y[component] - level first changes sign
-    in ``direction`` on the dense output (:func:`locate_zero`), or -1 if it does not."""
-    g0 = y[component] - level
-    g1 = yn[component] - level
-    crosses = (g0 < 0.0 <= g1 and direction >= 0) or (g0 > 0.0 >= g1 and direction <= 0)
-    if not crosses:
+    ``args = (component, level, direction, y)``: ``y`` is the step's start (the integrator's
+    work vector itself, so it moves with the steps).  Returns direction·(ye[component] -
+    level) [component's unit] when the start lies strictly on the negative side of it
+    (direction 0: either side), else -1 (no crossing in this direction from here); component
+    < 0: -1 (no event).
+    """
+    component, level, direction, y = args
+    if component < 0:
         return -1.0
-    return locate_zero(_component_minus_level, (component, level), g0, t, h, y, yn, k, r5)
+    g0 = y[component] - level
+    s = direction
+    if s == 0.0:
+        s = -1.0 if g0 > 0.0 else 1.0
+    if s * g0 >= 0.0:
+        return -1.0
+    return s * (ye[component] - level)
 
 
-@njit(cache=True)
-def _active_time(h, y, yn, k, r5, a0):
-    """Time within an accepted step of size ``h`` where Act_I1I3 > 0 (a_I1I3 > a_0) [s]:
-    the whole step, none of it, or the part after/before the crossing located on the
-    dense output (the indicator is discontinuous, so it is not a quadrature of the stages)."""
-    g0 = y[S_A_I1I3] - a0
-    g1 = yn[S_A_I1I3] - a0
+@njit(cache=True, inline="always")
+def _indicator_time(lo, hi, y, ys, h, yn, k, r5, ye, n, component, level):
+    """Time [s] within (t + lo h, t + hi h] of a step where y[component] > level, ``y`` the
+    state at lo = 0 and ``ys`` at ``hi`` (the whole step, none of it, or the part after/before
+    the crossing located on the dense output by :func:`locate_zero`: the indicator is
+    discontinuous, so it is not a quadrature of the stages)."""
+    g0 = y[component] - level
+    g1 = ys[component] - level
     if g0 > 0.0 and g1 > 0.0:
-        return h
+        return (hi - lo) * h
     if g0 <= 0.0 and g1 <= 0.0:
         return 0.0
-    th = max(_locate_event(0.0, h, y, yn, k, r5, S_A_I1I3, a0, 0.0), 0.0)  # -1: g0 == 0, crossing at the start
-    return (1.0 - th) * h if g1 > 0.0 else th * h
+    if g0 == 0.0:
+        return (hi - lo) * h  # the crossing is at the start
+    s = 1.0 if g0 < 0.0 else -1.0
+    th = locate_zero(level_crossing, (component, level, s, y), lo, -abs(g0), hi, abs(g1), 0.0, h, y, yn, k, r5, ye, n)
+    return (hi - th) * h if g1 > 0.0 else (th - lo) * h
+
+
+@njit(cache=True, inline="always")
+def integrate(rates, rargs, g, gargs, y, k, ys, yn, r5, ye, n, n_err, n_h0, carry, t_end, t_out, p, summary_only, states_out,
+              q_comp, ind_comp, ind_level, ind_out, rtol, atol, max_steps, t_pause):
+    """The package's one step loop: integrate from the carried state to ``t_end`` [s] with the
+    inputs held, stopping early at an event, a pause or a failure (module docstring).
+
+    ``rates(t, y, rargs, out)`` the right-hand side (:func:`_rates`, or the closed loop's
+    :func:`buccalmass.control.kernel._rates`), ``y`` the work vector (size ``n``, the first
+    ``n_err`` components in the error norm, the first ``n_h0`` in the starting-step estimate),
+    ``k`` (7 x n) the stages (k[0] = f(y) unless ``carry[C_NEED_K1]``), ``ys``, ``yn``, ``r5``,
+    ``ye`` scratch (n).  ``g(t, state, gargs)`` is the switching function: negative at the
+    step's start, an *event* where it reaches zero (:func:`locate_zero`; several comparators:
+    their maximum, so the first to cross is the event); the state is set to the dense output
+    there and the integration restarts (``C_NEED_K1``), as after ``t_end``.  Output samples in
+    ``states_out`` (:func:`_emit`, q_comp for the peak's impulse, -1 none); ``ind_out`` >= 0:
+    that component accumulates the time [s] where y[ind_comp] > ind_level.  ``atol`` (n)
+    absolute tolerances, ``rtol`` [-].
+
+    Returns OK (reached ``t_end``), EVENT (time in ``carry[C_T_EVENT]``), PAUSED (``t_pause``
+    passed), MAX_STEPS, NOT_FINITE or STEP_TOO_SMALL; time, step size, controller memory and
+    counters are kept in ``carry``.  Inlined (like :func:`_step`) so that ``rates`` and ``g``
+    are bound when the caller compiles.
+    """
+    t = carry[C_T]
+    h = carry[C_H]
+    err_old = carry[C_ERR_OLD]
+    reject = carry[C_REJECT] != 0.0
+    steps = int(carry[C_STEPS])
+    nfev = int(carry[C_NFEV])
+    status = RUNNING
+    if carry[C_NEED_K1] != 0.0:
+        rates(t, y, rargs, k[0])
+        nfev += 1
+        carry[C_NEED_K1] = 0.0
+        if h <= 0.0:
+            h = _initial_step(y, k[0], rtol, atol, n_h0)
+    while t < t_end:
+        if steps >= max_steps:
+            status = MAX_STEPS
+            break
+        if t >= t_pause:
+            status = PAUSED
+            break
+        h_try = h
+        last = t + 1.01 * h >= t_end
+        if last:
+            h = t_end - t
+        steps += 1
+        err = _step(rates, rargs, t, y, h, k, ys, yn, n, n_err, rtol, atol)
+        nfev += 6
+        if not math.isfinite(err):
+            # a non-finite stage: try a much smaller step, give up if it persists
+            if h < 1e-12 * max(1.0, abs(t)):
+                status = NOT_FINITE
+                break
+            h *= 0.1
+            reject = True
+            continue
+        if err <= 1.0:
+            t_new = t_end if last else t + h
+            _dense_coefficients(h, k, r5, n)
+            th_event = 2.0
+            g1 = g(t_new, yn, gargs)
+            if g1 >= 0.0:
+                g0 = g(t, y, gargs)
+                # g0 = 0: the step starts on the zero (a comparator exactly at its threshold does not
+                # flip), located just after it; g0 > 0 (no caller's g does that): taken at the end
+                th_event = 1.0 if g0 > 0.0 else locate_zero(g, gargs, 0.0, g0, 1.0, g1, t, h, y, yn, k, r5, ye, n)
+            if th_event < 1.0:
+                # stop at the event: the samples up to it, the state from the dense output
+                t_event = t + th_event * h
+                _emit(t, h, t_event, False, y, yn, k, r5, t_out, p, summary_only, states_out, carry, q_comp)
+                for i in range(n):
+                    ys[i] = _dense(i, th_event, h, y, yn, k, r5)
+                if ind_out >= 0:
+                    ys[ind_out] = y[ind_out] + _indicator_time(0.0, th_event, y, ys, h, yn, k, r5, ye, n, ind_comp, ind_level)
+                for i in range(n):
+                    y[i] = ys[i]
+                t = t_event
+            else:
+                _emit(t, h, t_new, True, y, yn, k, r5, t_out, p, summary_only, states_out, carry, q_comp)
+                if ind_out >= 0:
+                    yn[ind_out] = y[ind_out] + _indicator_time(0.0, 1.0, y, yn, h, yn, k, r5, ye, n, ind_comp, ind_level)
+                for i in range(n):
+                    y[i] = yn[i]
+                    k[0, i] = k[6, i]
+                t = t_new
+            # after a clipped step (segment end, event) keep the unclipped step for the next one
+            h, err_old = _accepted_step_size(h, h_try, err, err_old, reject, last or th_event <= 1.0)
+            reject = False
+            if th_event <= 1.0:
+                carry[C_T_EVENT] = t
+                carry[C_NEED_K1] = 1.0
+                status = EVENT
+                break
+        else:
+            h = _rejected_step_size(h, err)
+            reject = True
+        if h < 1e-14 * max(1.0, abs(t)):
+            status = STEP_TOO_SMALL
+            break
+    if status == RUNNING:
+        status = OK
+    if status in (MAX_STEPS, NOT_FINITE, STEP_TOO_SMALL):
+        carry[C_T_FAIL] = t
+    carry[C_T] = t
+    carry[C_H] = h
+    carry[C_ERR_OLD] = err_old
+    carry[C_REJECT] = 1.0 if reject else 0.0
+    carry[C_STEPS] = steps
+    carry[C_NFEV] = nfev
+    carry[C_STATUS] = status
+    return status
 
 
 @njit(cache=True)
 def new_carry(work, y0):
     """Fill ``work`` (2 x N_WORK) and return a carry for a run from state ``y0`` at t = 0."""
-    carry = np.zeros(N_CARRY)
     for i in range(N_WORK):
         work[0, i] = y0[i] if i < N_STATE else 0.0
+    return fresh_carry()
+
+
+@njit(cache=True)
+def fresh_carry():
+    """A carry (N_CARRY) for a run at t = 0: no step size yet (the starting step is estimated),
+    no samples written, the first stage to compute."""
+    carry = np.zeros(N_CARRY)
     carry[C_ERR_OLD] = 1e-4
     carry[C_NEED_K1] = 1.0
     carry[C_STATUS] = RUNNING
@@ -323,48 +488,16 @@ def _segment_at(t, edges, n_seg):
 
 
 @njit(cache=True)
-def _first_sample(y, t_out, p, summary_only, states_out, carry):
-    """Output sample 0 (the initial state) and the peak tracker's start."""
+def first_sample(y, t_out, p, summary_only, states_out, carry):
+    """Output sample 0 (the initial state, components 0..states_out.shape[1]-1) and the peak tracker's start."""
     if not summary_only:
-        for i in range(N_STATE):
+        for i in range(states_out.shape[1]):
             states_out[0, i] = y[i]
     x0 = (y[S_X] - p.rest_position) / p.buccal_mass_length
     carry[C_PEAK] = x0
     carry[C_ANCHOR] = x0
     carry[C_PEAK_T] = t_out[0]
     carry[C_J_OUT] = 1.0
-
-
-@njit(cache=True)
-def _stop_at_event(t, h, th, y, yn, k, r5, ys, t_out, p, summary_only, states_out, carry):
-    """Stop at the event at t + th h: the samples up to it, the state from the dense
-    output (into ``y``), a restart there; returns the event's time [s]."""
-    t_event = t + th * h
-    _emit(t, h, t_event, False, y, yn, k, r5, t_out, p, summary_only, states_out, carry)
-    for i in range(N_WORK):
-        ys[i] = _dense(i, th, h, y, yn, k, r5)
-    ys[T_ACTIVE] = y[T_ACTIVE] + _active_time(th * h, y, ys, k, r5, p.activation_offset)
-    for i in range(N_WORK):
-        y[i] = ys[i]
-    carry[C_T_EVENT] = t_event
-    carry[C_NEED_K1] = 1.0
-    return t_event
-
-
-@njit(cache=True)
-def _save(work, carry, k, t, h, err_old, reject, steps, nfev, status):
-    """Store the integrator's state in ``work`` and ``carry`` (resumable)."""
-    if status in (MAX_STEPS, NOT_FINITE, STEP_TOO_SMALL):
-        carry[C_T_FAIL] = t
-    for i in range(N_WORK):
-        work[1, i] = k[0, i]
-    carry[C_T] = t
-    carry[C_H] = h
-    carry[C_ERR_OLD] = err_old
-    carry[C_REJECT] = 1.0 if reject else 0.0
-    carry[C_STEPS] = steps
-    carry[C_NFEV] = nfev
-    carry[C_STATUS] = status
 
 
 @njit(cache=True)
@@ -377,7 +510,7 @@ def advance(p, work, carry, edges, f_i2, f_i1i3, n_seg, t_out, rtol, atol, max_s
     times [s] (ascending, first 0); ``rtol`` [-], ``atol`` (N_WORK) absolute
     tolerances; ``event`` (component, level, direction), component < 0 for none;
     ``states_out`` (len(t_out) x N_STATE) the samples unless ``summary_only``.
-    Returns the status (also in ``carry[C_STATUS]``).
+    Returns the status (also in ``carry[C_STATUS]``).  One :func:`integrate` per segment.
     """
     y = work[0]
     k = np.empty((7, N_WORK))
@@ -386,83 +519,24 @@ def advance(p, work, carry, edges, f_i2, f_i1i3, n_seg, t_out, rtol, atol, max_s
     ys = np.empty(N_WORK)
     yn = np.empty(N_WORK)
     r5 = np.empty(N_WORK)
-    component = int(event[0])
-    t = carry[C_T]
-    h = carry[C_H]
-    err_old = carry[C_ERR_OLD]
-    reject = carry[C_REJECT] != 0.0
-    steps = int(carry[C_STEPS])
-    nfev = int(carry[C_NFEV])
+    ye = np.empty(N_WORK)
+    gargs = (int(event[0]), event[1], event[2], y)
+    if carry[C_T] == 0.0 and carry[C_J_OUT] == 0.0:
+        first_sample(y, t_out, p, summary_only, states_out, carry)
+    seg = _segment_at(carry[C_T], edges, n_seg)
     status = RUNNING
-    if t == 0.0 and carry[C_J_OUT] == 0.0:
-        _first_sample(y, t_out, p, summary_only, states_out, carry)
-    seg = _segment_at(t, edges, n_seg)
     while status == RUNNING:
-        t_end = edges[seg + 1]
         u_i2, u_i1i3 = activation_inputs(f_i2[seg], f_i1i3[seg], p)
-        if carry[C_NEED_K1] != 0.0:
-            _rates(t, y, (u_i2, u_i1i3, p), k[0])
-            nfev += 1
-            carry[C_NEED_K1] = 0.0
-            if h <= 0.0:
-                h = _initial_step(y, k[0], rtol, atol, N_STATE)
-        while t < t_end:
-            if steps >= max_steps:
-                status = MAX_STEPS
-                break
-            if t >= t_pause:
-                status = PAUSED
-                break
-            h_try = h
-            last = t + 1.01 * h >= t_end
-            if last:
-                h = t_end - t
-            steps += 1
-            err = _step(_rates, (u_i2, u_i1i3, p), t, y, h, k, ys, yn, N_WORK, N_CONTROLLED, rtol, atol)
-            nfev += 6
-            if not math.isfinite(err):
-                # a non-finite stage: try a much smaller step, give up if it persists
-                if h < 1e-12 * max(1.0, abs(t)):
-                    status = NOT_FINITE
-                    break
-                h *= 0.1
-                reject = True
-                continue
-            if err <= 1.0:
-                t_new = t_end if last else t + h
-                _dense_coefficients(h, k, r5, N_WORK)
-                th_event = _locate_event(t, h, y, yn, k, r5, component, event[1], event[2]) if component >= 0 else -1.0
-                if th_event > 0.0 and th_event < 1.0:
-                    t = _stop_at_event(t, h, th_event, y, yn, k, r5, ys, t_out, p, summary_only, states_out, carry)
-                    status = EVENT
-                    break
-                _emit(t, h, t_new, True, y, yn, k, r5, t_out, p, summary_only, states_out, carry)
-                yn[T_ACTIVE] = y[T_ACTIVE] + _active_time(h, y, yn, k, r5, p.activation_offset)
-                for i in range(N_WORK):
-                    y[i] = yn[i]
-                    k[0, i] = k[6, i]
-                t = t_new
-                # after the last step of a segment keep the unclipped step for the next one
-                h, err_old = _accepted_step_size(h, h_try, err, err_old, reject, last)
-                reject = False
-                if th_event == 1.0:
-                    carry[C_T_EVENT] = t
-                    carry[C_NEED_K1] = 1.0
-                    status = EVENT
-                    break
-            else:
-                h = _rejected_step_size(h, err)
-                reject = True
-            if h < 1e-14 * max(1.0, abs(t)):
-                status = STEP_TOO_SMALL
-                break
-        if status == RUNNING:
-            if seg + 1 >= n_seg:
-                status = OK
-            else:
-                seg += 1
-                carry[C_NEED_K1] = 1.0  # the inputs jump: restart
-    _save(work, carry, k, t, h, err_old, reject, steps, nfev, status)
+        status = integrate(_rates, (u_i2, u_i1i3, p), level_crossing, gargs, y, k, ys, yn, r5, ye, N_WORK, N_CONTROLLED, N_STATE,
+                           carry, edges[seg + 1], t_out, p, summary_only, states_out, Q, S_A_I1I3, p.activation_offset, T_ACTIVE,
+                           rtol, atol, max_steps, t_pause)
+        if status == OK and seg + 1 < n_seg:
+            seg += 1
+            carry[C_NEED_K1] = 1.0  # the inputs jump: restart
+            status = RUNNING
+    for i in range(N_WORK):
+        work[1, i] = k[0, i]
+    carry[C_STATUS] = status
     return status
 
 

@@ -1,24 +1,27 @@
-"""Compiled closed-loop integration: the package's one Dormand-Prince 5(4), with located state events, batched.
+"""Compiled closed-loop integration: the package's one step loop with the controller as one more input, batched.
 
 One member is integrated by :func:`_member`; :func:`run_batch` maps it over members with
-``numba.prange`` (threads, no pickling).  The integrator is :mod:`buccalmass.dopri`'s (Hairer,
-Norsett & Wanner, *Solving ODEs I*, §II.5-6): its step (:func:`~buccalmass.dopri._step`: 7
-stages, FSAL, RMS error norm) called with this module's rates function :func:`_rates` (the
-quasi-static form with the load and the grasp state, :func:`buccalmass.control.logic.loop_rates`),
-its starting step, PI step-size control and Shampine dense output.  What is here is only what is closed-loop specific: the
-comparators' signals and per-member thresholds, the controller's update at an event
-(:func:`_settle`), the motor outputs, load and grasp state, the event log and the statuses.
+``numba.prange`` (threads, no pickling).  There is no integrator here: :func:`_member` is an
+outer loop around :func:`buccalmass.dopri.integrate` (the package's one Dormand-Prince 5(4)
+step loop, Hairer, Norsett & Wanner, *Solving ODEs I*, §II.5-6, the same one the open loop's
+:func:`buccalmass.dopri.advance` runs per stimulus segment), called with this module's rates
+function :func:`_rates` (the quasi-static form with the load and the grasp state,
+:func:`buccalmass.control.logic.loop_rates`) and switching function :func:`_comparators`:
 
-Events.  After every accepted step each comparator's switching function
-(:func:`buccalmass.control.logic.switching`) is evaluated at the step's end; where it has
-become positive its zero is located on the dense output by the Illinois method to
-:data:`buccalmass.dopri.EVENT_TIME_TOLERANCE` and the earliest one wins (the open loop's
-:func:`buccalmass.dopri.locate_zero` bisects; why both: docs/numerics.md).  The
-step is cut there, the output samples before it are taken from the step's dense output, the
-controller settles (comparators flip, neurons update, events are logged), the motor outputs
-and the load are recomputed and the integration restarts (new first stage, the step size
-kept), as the open-loop path does at a stimulus breakpoint.  Sensory-input breakpoints
-are hit exactly, like stimulus breakpoints.
+    advance with the motor outputs held until an EVENT (a comparator crosses) or an input
+    breakpoint -> the controller settles (:func:`_settle`: comparators flip, neurons update,
+    events are logged) -> new motor outputs and load -> advance again.
+
+Events.  :func:`_comparators` is the largest of the comparators' switching functions
+(:func:`buccalmass.control.logic.switching`), all negative once the controller has settled, so
+its first zero is the first comparator to cross; :func:`buccalmass.dopri.locate_zero` (the
+package's one locator, Illinois) finds it on the step's dense output to
+:data:`buccalmass.dopri.EVENT_TIME_TOLERANCE`; the step is cut there, the output samples before
+it come from the dense output, and after the settle the integration restarts (new first stage,
+the unclipped step size kept) exactly as at a stimulus breakpoint.  Sensory-input breakpoints
+are hit exactly, like stimulus breakpoints.  What is closed-loop specific stays here: signals
+and per-member thresholds, the controller's update, the motor outputs (written per sample for
+the samples each advance produced), the event log and the statuses.
 """
 
 from __future__ import annotations
@@ -28,7 +31,8 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from ..dopri import EVENT_TIME_TOLERANCE, _accepted_step_size, _dense, _dense_coefficients, _initial_step, _rejected_step_size, _step
+from .. import dopri
+from ..dopri import C_J_OUT, C_NEED_K1, C_NFEV, C_PEAK, C_STEPS, C_T, first_sample, fresh_carry, integrate
 from ..dynamics import S_X
 from ..forces import axial_forces, kinematics
 from ..hinge import protraction_weight
@@ -101,17 +105,6 @@ def _one_signal(j, t, ys, comp_signal, comp_arg, last_change, load_kind, lp, att
 
 
 @njit(cache=True)
-def _switching_on_dense(th, t, h, y, yn, k, r5, args):
-    """Switching function of comparator ``j`` on the step's dense output at t + th h (whose
-    zero :func:`_member` locates)."""
-    j, ye, comp_sign, thr_on, thr_off, comp_state, comp_signal, comp_arg, last_change, load_kind, lp, attached, p = args
-    for i in range(ye.size):
-        ye[i] = _dense(i, th, h, y, yn, k, r5)
-    s = _one_signal(j, t + th * h, ye, comp_signal, comp_arg, last_change, load_kind, lp, attached, p)
-    return switching(comp_sign[j], thr_on[j], thr_off[j], comp_state[j], s)
-
-
-@njit(cache=True)
 def _settle(t, y, p, neurons, comp_state, last_change, inputs_now, sig, old, comp_signal, comp_arg, comp_sign, thr_on, thr_off,
             terms, term_owner, mech, load_kind, lp, load_neuron, ev_t, ev_n, ev_v, counters):
     """Flip comparators and update neurons at an event until nothing changes; log neuron changes.
@@ -147,6 +140,22 @@ def _settle(t, y, p, neurons, comp_state, last_change, inputs_now, sig, old, com
 
 
 @njit(cache=True)
+def _comparators(t, ye, args) -> float:
+    """The closed loop's switching function for :func:`buccalmass.dopri.integrate`: the largest of
+    the comparators' switching functions (:func:`buccalmass.control.logic.switching`) in state
+    ``ye`` at ``t`` [s] (all negative after the controller has settled, so the first comparator
+    to cross its threshold is the event); -1 without comparators."""
+    sig, comp_signal, comp_arg, comp_sign, thr_on, thr_off, comp_state, last_change, mech, load_kind, lp, attached, p = args
+    if comp_signal.size == 0:
+        return -1.0
+    signal_values(t, ye, comp_signal, comp_arg, last_change, mech, load_kind, lp, attached, p, sig)
+    g = -math.inf
+    for j in range(comp_signal.size):
+        g = max(g, switching(comp_sign[j], thr_on[j], thr_off[j], comp_state[j], sig[j]))
+    return g
+
+
+@njit(cache=True)
 def _member(p, y0, neuron_init, comp_signal, comp_arg, comp_sign, thr_on, thr_off, terms, term_owner, input_times, input_values,
             motor, load_kind, lp, load_neuron, grasp_tau, stall_time, duration, t_out, rtol, atol, max_steps, summary_only,
             states_out, drive_out, ev_t, ev_n, ev_v, info):
@@ -159,15 +168,13 @@ def _member(p, y0, neuron_init, comp_signal, comp_arg, comp_sign, thr_on, thr_of
     n = N_LOOP_STATE
     n_c = comp_signal.size
     n_n = neuron_init.size
-    n_out = t_out.size
-    bml = p.buccal_mass_length
-    rest = p.rest_position
     y = y0.copy()
     neurons = neuron_init.copy()
     old = neuron_init.copy()
     comp_state = np.zeros(n_c, dtype=np.int8)
     last_change = np.zeros(n_n)
     sig = np.empty(n_c)
+    sig_g = np.empty(n_c)
     mech = needs_mechanics(comp_signal)
     counters = np.zeros(3)
     ring = np.full(CHATTER_EVENTS, -math.inf)
@@ -177,173 +184,71 @@ def _member(p, y0, neuron_init, comp_signal, comp_arg, comp_sign, thr_on, thr_of
     yn = np.empty(n)
     r5 = np.empty(n)
     ye = np.empty(n)
+    carry = fresh_carry()
     row = 0
     attached = load_neuron >= 0 and neurons[load_neuron] == 1
     signal_values(0.0, y, comp_signal, comp_arg, last_change, mech, load_kind, lp, attached, p, sig)
     init_comparators(sig, comp_sign, thr_on, comp_state)
     status = _settle(0.0, y, p, neurons, comp_state, last_change, input_values[row], sig, old, comp_signal, comp_arg, comp_sign,
                      thr_on, thr_off, terms, term_owner, mech, load_kind, lp, load_neuron, ev_t, ev_n, ev_v, counters)
-    f2, f13, gcmd = motor_outputs(neurons, motor)
-    attached = load_neuron >= 0 and neurons[load_neuron] == 1
     t = 0.0
-    t_fail = math.nan
-    steps = 0
-    nfev = 0
-    j_out = 0
     peak = -math.inf
     if status == OK:
-        # sample 0
-        if not summary_only:
-            for i in range(n):
-                states_out[0, i] = y[i]
-            drive_out[0, 0] = f2
-            drive_out[0, 1] = f13
-            drive_out[0, 2] = 1.0 if attached else 0.0
-        peak = (y[S_X] - rest) / bml
-        j_out = 1
-        _rates(t, y, (f2, f13, gcmd, load_kind, lp, attached, grasp_tau, p), k[0])
-        nfev += 1
-        h = _initial_step(y, k[0], rtol, atol, n)
-        err_old = 1e-4
-        reject = False
-        while t < duration:
-            bp = duration
+        first_sample(y, t_out, p, summary_only, states_out, carry)
+        j_first = 0  # the first output sample with no motor outputs yet
+        while True:
+            # advance with the motor outputs held until an event or an input breakpoint ...
+            f2, f13, gcmd = motor_outputs(neurons, motor)
+            attached = load_neuron >= 0 and neurons[load_neuron] == 1
+            t_end = duration
             if row + 1 < input_times.size and input_times[row + 1] < duration:
-                bp = input_times[row + 1]
-            if steps >= max_steps:
+                t_end = input_times[row + 1]
+            gargs = (sig_g, comp_signal, comp_arg, comp_sign, thr_on, thr_off, comp_state, last_change, mech, load_kind, lp, attached, p)
+            code = integrate(_rates, (f2, f13, gcmd, load_kind, lp, attached, grasp_tau, p), _comparators, gargs, y, k, ys, yn, r5, ye,
+                             n, n, n, carry, t_end, t_out, p, summary_only, states_out, -1, -1, 0.0, -1, rtol, atol, max_steps,
+                             math.inf)
+            t = carry[C_T]
+            if not summary_only:
+                for j in range(j_first, int(carry[C_J_OUT])):
+                    drive_out[j, 0] = f2
+                    drive_out[j, 1] = f13
+                    drive_out[j, 2] = 1.0 if attached else 0.0
+            j_first = int(carry[C_J_OUT])
+            if code == dopri.MAX_STEPS:
                 status = MAX_STEPS
-                t_fail = t
                 break
-            h_try = h
-            last = t + 1.01 * h >= bp
-            if last:
-                h = bp - t
-            steps += 1
-            err = _step(_rates, (f2, f13, gcmd, load_kind, lp, attached, grasp_tau, p), t, y, h, k, ys, yn, n, n, rtol, atol)
-            nfev += 6
-            if not math.isfinite(err):
-                if h < 1e-12 * max(1.0, abs(t)):
-                    status = NOT_FINITE
-                    t_fail = t
+            if code == dopri.NOT_FINITE:
+                status = NOT_FINITE
+                break
+            if code == dopri.STEP_TOO_SMALL:
+                status = STEP_TOO_SMALL
+                break
+            if code == dopri.OK and t_end >= duration:
+                break
+            # ... then the controller settles and the integration restarts there
+            if code == dopri.EVENT:
+                n_located += 1
+                ring[n_located % CHATTER_EVENTS] = t
+                if n_located >= CHATTER_EVENTS and t - ring[(n_located + 1) % CHATTER_EVENTS] < CHATTER_WINDOW:
+                    status = CHATTERING
                     break
-                h *= 0.1
-                reject = True
-                continue
-            if err > 1.0:
-                h = _rejected_step_size(h, err)
-                reject = True
-                if h < 1e-14 * max(1.0, abs(t)):
-                    status = STEP_TOO_SMALL
-                    t_fail = t
-                    break
-                continue
-            # ---- accepted step on (t, t_new]
-            t_new = bp if last else t + h
-            _dense_coefficients(h, k, r5, n)
-            signal_values(t_new, yn, comp_signal, comp_arg, last_change, mech, load_kind, lp, attached, p, sig)
-            th_event = 2.0
-            for j in range(n_c):
-                g1 = switching(comp_sign[j], thr_on[j], thr_off[j], comp_state[j], sig[j])
-                if g1 <= 0.0:
-                    continue
-                # the zero of this comparator's switching function on the dense output; the earliest wins
-                g0 = min(switching(comp_sign[j], thr_on[j], thr_off[j], comp_state[j],
-                                   _one_signal(j, t, y, comp_signal, comp_arg, last_change, load_kind, lp, attached, p)), 0.0)
-                if g0 == 0.0:
-                    th = 1.0  # on the threshold at the step's start: the event is taken at its end
-                else:
-                    args = (j, ye, comp_sign, thr_on, thr_off, comp_state, comp_signal, comp_arg, last_change, load_kind, lp, attached, p)
-                    # Illinois method (regula falsi, the stale end's value halved, a bisection every 8th step)
-                    a, fa, b, fb = 0.0, g0, 1.0, g1
-                    side = 0
-                    for it in range(200):
-                        if (b - a) * h <= EVENT_TIME_TOLERANCE or fa == 0.0:
-                            break
-                        tq = b - fb * (b - a) / (fb - fa)
-                        if it % 8 == 7 or not (a < tq < b):
-                            tq = 0.5 * (a + b)
-                        ft = _switching_on_dense(tq, t, h, y, yn, k, r5, args)
-                        if ft > 0.0:
-                            b, fb = tq, ft
-                            if side == 1:
-                                fa *= 0.5
-                            side = 1
-                        else:
-                            a, fa = tq, ft
-                            if side == -1:
-                                fb *= 0.5
-                            side = -1
-                    th = b
-                th_event = min(th_event, th)
-            event = th_event <= 1.0
-            t_stop = t_new
-            if event and th_event < 1.0:
-                t_stop = t + th_event * h
-                for i in range(n):
-                    ye[i] = _dense(i, th_event, h, y, yn, k, r5)
             else:
-                for i in range(n):
-                    ye[i] = yn[i]
-            # output samples on (t, t_stop]
-            while j_out < n_out and t_out[j_out] <= t_stop:
-                tj = t_out[j_out]
-                if tj == t_stop:
-                    xb = (ye[S_X] - rest) / bml
-                    if not summary_only:
-                        for i in range(n):
-                            states_out[j_out, i] = ye[i]
-                else:
-                    th = (tj - t) / h
-                    if not summary_only:
-                        for i in range(n):
-                            states_out[j_out, i] = _dense(i, th, h, y, yn, k, r5)
-                        xb = (states_out[j_out, S_X] - rest) / bml
-                    else:
-                        xb = (_dense(S_X, th, h, y, yn, k, r5) - rest) / bml
-                if not summary_only:
-                    drive_out[j_out, 0] = f2
-                    drive_out[j_out, 1] = f13
-                    drive_out[j_out, 2] = 1.0 if attached else 0.0
-                peak = max(peak, xb)
-                j_out += 1
-            for i in range(n):
-                y[i] = ye[i]
-            t = t_stop
-            at_break = last and not event and bp < duration
-            if at_break:
                 row = input_row(input_times, t)
-            if event or at_break:
-                if event:
-                    n_located += 1
-                    ring[n_located % CHATTER_EVENTS] = t
-                    if n_located >= CHATTER_EVENTS and t - ring[(n_located + 1) % CHATTER_EVENTS] < CHATTER_WINDOW:
-                        status = CHATTERING
-                        t_fail = t
-                        break
-                status = _settle(t, y, p, neurons, comp_state, last_change, input_values[row], sig, old, comp_signal, comp_arg,
-                                 comp_sign, thr_on, thr_off, terms, term_owner, mech, load_kind, lp, load_neuron, ev_t, ev_n, ev_v,
-                                 counters)
-                if status != OK:
-                    t_fail = t
-                    break
-                f2, f13, gcmd = motor_outputs(neurons, motor)
-                attached = load_neuron >= 0 and neurons[load_neuron] == 1
-                _rates(t, y, (f2, f13, gcmd, load_kind, lp, attached, grasp_tau, p), k[0])
-                nfev += 1
-            else:
-                for i in range(n):
-                    k[0, i] = k[6, i]
-            h, err_old = _accepted_step_size(h, h_try, err, err_old, reject, last or event)
-            reject = False
-    else:
-        t_fail = 0.0
+            status = _settle(t, y, p, neurons, comp_state, last_change, input_values[row], sig, old, comp_signal, comp_arg,
+                             comp_sign, thr_on, thr_off, terms, term_owner, mech, load_kind, lp, load_neuron, ev_t, ev_n, ev_v,
+                             counters)
+            if status != OK:
+                break
+            carry[C_NEED_K1] = 1.0
+        peak = carry[C_PEAK]
+    t_fail = math.nan if status == OK else t
     gap = max(counters[1], (duration if status == OK else t) - counters[2])
     if status == OK and gap > stall_time:
         status = STALLED
     info[0] = status
     info[1] = t_fail
-    info[2] = steps
-    info[3] = nfev
+    info[2] = carry[C_STEPS]
+    info[3] = carry[C_NFEV]
     info[4] = counters[0]
     info[5] = gap
     info[6] = peak

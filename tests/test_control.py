@@ -106,11 +106,13 @@ def test_sensory_input_switches_the_circuit_within_one_cycle(start, after):
 # --------------------------------------------------------------------------- numerics
 
 
-@pytest.mark.parametrize("name,load", [("reduced-swallow", None), ("boolean-swallow", None), ("reduced-swallow", "seaweed-breakable")])
+@pytest.mark.parametrize("name,load", [("reduced-swallow", None), ("boolean-swallow", None), ("reduced-swallow", "seaweed-breakable"),
+                                       ("boolean-bite", None)])
 def test_compiled_and_scipy_event_times_agree(name, load):
     # both paths at tolerances where their event times have converged: at compiled rtol 1e-10 the
     # compiled path's own global error is 1.7e-6 s by 10 s (measured from this code, boolean-swallow);
-    # at 1e-12 the two agree to 1.2e-7 s
+    # at 1e-12 the two agree to 8.4e-9 s (measured with dopri.locate_zero, docs/numerics.md; the
+    # former inline root-finder: 1.2e-7 s, and boolean-bite's log in another order)
     ref = simulate_reference(name, duration=10.0, load=load, rtol=1e-11)["events"]
     ev = event_table(simulate_closed_loop(name, duration=10.0, load=load, rtol=1e-12))
     assert len(ev) == len(ref) > 3 and list(ev.neuron) == list(ref.neuron) and list(ev.value) == list(ref.value)

@@ -264,24 +264,23 @@ def locate_zero(g, gargs, lo, g_lo, hi, g_hi, t, h, y, yn, k, r5, ye, n):
     §6.2) with a bisection every 8th iteration, to a bracket of :data:`EVENT_TIME_TOLERANCE`
     [s] whose right end, returned, is past the zero (g > 0; ``hi`` itself if ``g_hi`` = 0): a
     controller's comparator flips there.  A point where g is exactly 0 counts as not yet past
-    it (the iterates often land on the zero exactly); from such a point the next try is half a
-    tolerance further.  Why Illinois and not bisection: docs/numerics.md.  Inlined like
-    :func:`_step`, for ``g``.
+    it (the iterates often land on the zero exactly).  Every try is kept half a tolerance inside
+    the bracket (as the root finder of SUNDIALS CVODE, cvRootfind, does), so once the iterates converge on one side the next
+    try lands just across the zero and closes the bracket; without that, regula falsi closes it
+    only from one side (bisection would need log2(h / tolerance) tries).  Why Illinois and not
+    bisection: docs/numerics.md.  Inlined like :func:`_step`, for ``g``.
     """
     if g_hi == 0.0:
         return hi
     a, fa, b, fb = lo, g_lo, hi, g_hi
+    half = 0.5 * EVENT_TIME_TOLERANCE / h
     side = 0
     it = 0
-    nudge = True
     while (b - a) * h > EVENT_TIME_TOLERANCE:
-        if fa == 0.0 and nudge:
-            tq = min(a + 0.5 * EVENT_TIME_TOLERANCE / h, 0.5 * (a + b))
-            nudge = False
-        else:
-            tq = b - fb * (b - a) / (fb - fa)
-            if it % 8 == 7 or not (a < tq < b):
-                tq = 0.5 * (a + b)
+        tq = b - fb * (b - a) / (fb - fa)
+        if it % 8 == 7 or not math.isfinite(tq):
+            tq = 0.5 * (a + b)
+        tq = min(max(tq, a + half), b - half)
         it += 1
         for i in range(n):
             ye[i] = _dense(i, tq, h, y, yn, k, r5)
@@ -292,8 +291,6 @@ def locate_zero(g, gargs, lo, g_lo, hi, g_hi, t, h, y, yn, k, r5, ye, n):
                 fa *= 0.5
             side = 1
         else:
-            if ft == 0.0:
-                nudge = True
             a, fa = tq, ft
             if side == -1:
                 fb *= 0.5

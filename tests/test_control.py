@@ -103,6 +103,30 @@ def test_sensory_input_switches_the_circuit_within_one_cycle(start, after):
     assert first_complete.behaviour == after and set(later.behaviour) == {after}
 
 
+def test_boolean_reject_cycles_are_rejections():
+    # the circuit's rejection inputs (Lc = 0, Lm = 1, G = 1; Webster-Wood et al. 2020): every
+    # cycle, identified from the mechanics, closes the grasper at the start of protraction
+    # (cycles.REJECTION_CLOSING_FRACTION) and keeps cycling (no stall, no chattering)
+    ds = simulate_closed_loop("boolean-reject", duration=60.0)
+    tb = cycle_table(ds)
+    assert ds.status.item() == "ok" and len(tb) >= 5
+    assert set(tb.behaviour) == {"rejection"}
+    assert (tb.peak_bml > 0.45).all()  # measured from this code: 0.50 BML (the terminator's 0.50 BML ends I1/I3)
+
+
+@pytest.mark.parametrize("start,lc_after,after", [("boolean-swallow", 0, "rejection"), ("boolean-reject", 1, "swallow")])
+def test_chemical_input_switches_swallow_and_rejection_within_one_cycle(start, lc_after, after):
+    # only the schedule of Lc (chemical stimulus at the lips) changes at 25 s; the behaviour of
+    # each cycle comes from its mechanics (grasper closing vs protraction, I1/I3's impulse)
+    t_switch = 25.0
+    ctl = load_controller(start).with_inputs(Lc=[(0.0, 1 - lc_after), (t_switch, lc_after)])
+    tb = cycle_table(simulate_closed_loop(ctl, duration=60.0))
+    before = tb[tb.start_s + tb.period_s <= t_switch]
+    assert len(before) >= 2 and set(before.behaviour) == {"swallow" if after == "rejection" else "rejection"}
+    later = tb[tb.start_s >= t_switch]
+    assert len(later) >= 3 and later.iloc[0].behaviour == after and set(later.behaviour) == {after}
+
+
 # --------------------------------------------------------------------------- numerics
 
 
@@ -305,7 +329,7 @@ def test_cli_writes_events_beside_csv_and_inside_netcdf(tmp_path, capsys):
 
 
 def test_presets_parse():
-    for name in ("reduced-bite", "reduced-swallow", "boolean-bite", "boolean-swallow"):
+    for name in ("reduced-bite", "reduced-swallow", "boolean-bite", "boolean-swallow", "boolean-reject"):
         assert load_controller(name).name == name
     for name in ("ramp", "seaweed", "seaweed-breakable", "seaweed-latching"):
         assert isinstance(load_load(name), Load)

@@ -92,7 +92,7 @@ def simulate(
     output_interval: float = typer.Option(1e-3, "--dt", help="Output sample spacing [s]."),
     rtol: float = typer.Option(1e-7, "--rtol", help="Relative tolerance of the integration [-], 1e-12 to 1e-2."),
     controller: Optional[str] = typer.Option(
-        None, "--controller", help="Closed loop: a built-in controller (reduced-bite, reduced-swallow, boolean-bite, boolean-swallow) or a TOML file; quasi-static form; needs --duration."
+        None, "--controller", help="Closed loop: a built-in controller (reduced-bite, reduced-swallow, boolean-bite, boolean-swallow, boolean-reject) or a TOML file; quasi-static form; needs --duration."
     ),
     load: Optional[str] = typer.Option(None, "--load", help="External load with --controller: ramp, seaweed, seaweed-breakable, seaweed-latching or a TOML file."),
 ) -> None:

@@ -4,9 +4,19 @@ A cycle runs from one onset of I2's drive (the controller's I2 frequency rising 
 the next; the first starts at t = 0 if I2 is driven from the start.  For each cycle:
 period [s], peak displacement [BML] and its time [s], and the impulse of I1/I3's *active*
 axial force (Act LT FV, the passive tension left out) up to the peak and over the cycle
-[N s], the latter while Act_I1I3 > 0.  A cycle is a ``bite`` when that impulse up to the peak
-is positive (I1/I3 assisted protraction, the paper's criterion, §3.2), a ``swallow`` when it is
-negative (I1/I3 retracted).
+[N s], the latter while Act_I1I3 > 0, and where the grasper closed: X [BML] when the grasp
+state g first rises through :data:`GRASP_CLOSED` between the cycle's start and its peak (NaN if
+it does not).
+
+Behaviour, from the mechanics (not from the controller's inputs):
+
+* ``rejection`` when the grasper closes while the odontophore protracts, before X has reached
+  :data:`REJECTION_CLOSING_FRACTION` of the cycle's peak: in rejection (egestion) the grasper
+  closes on the object during protraction and opens during retraction, in ingestion (bites,
+  swallows) it closes near the peak of protraction and retracts closed (Morton & Chiel 1993,
+  J Comp Physiol A 172; Webster-Wood et al. 2020 Fig 2);
+* else a ``bite`` when the impulse up to the peak is positive (I1/I3 assisted protraction, the
+  paper's criterion, §3.2), a ``swallow`` when it is negative (I1/I3 retracted).
 """
 
 from __future__ import annotations
@@ -19,7 +29,15 @@ from ..errors import InputError
 
 __all__ = ["cycle_table", "settled_cycle", "BEHAVIOURS"]
 
-BEHAVIOURS = ("bite", "swallow")
+BEHAVIOURS = ("bite", "swallow", "rejection")
+
+#: The grasp state [-] above which the grasper counts as closed (half way; g runs from 0 open to 1 closed).
+GRASP_CLOSED = 0.5
+#: A cycle is a rejection when its grasper closes before X reaches this fraction [-] of the
+#: cycle's peak.  Fixed between the values measured with the built-in controllers (60-s runs,
+#: commit of this change): boolean-reject closes at -0.03-0.00 of its peak (at the start of
+#: protraction), boolean-bite and reduced-bite at 0.59, the swallows at 0.96-1.00.
+REJECTION_CLOSING_FRACTION = 0.3
 
 
 def _trapz(y, x):
@@ -30,7 +48,8 @@ def cycle_table(run: xr.Dataset) -> pd.DataFrame:
     """One row per complete cycle of a single closed-loop run (full output needed).
 
     Columns: ``start_s``, ``period_s``, ``peak_bml``, ``peak_time_s``,
-    ``i1i3_active_impulse_to_peak_ns``, ``i1i3_active_impulse_ns``, ``behaviour``.
+    ``i1i3_active_impulse_to_peak_ns``, ``i1i3_active_impulse_ns``, ``grasp_close_x_bml``,
+    ``behaviour`` (module docstring).
     """
     if "member" in run.dims:
         raise InputError("cycle_table: select one member first (ds.isel(member=k))")
@@ -45,18 +64,27 @@ def cycle_table(run: xr.Dataset) -> pd.DataFrame:
     x = run["x_bml"].values
     fa = run["f_i1i3_active_n"].values
     acting = run["act_i1i3"].values > 0
+    closed = run["grasp"].values >= GRASP_CLOSED
     rows = []
     for a, b in zip(starts, starts[1:]):
         sl = slice(a, b + 1)
         k = a + int(np.argmax(x[sl]))
         imp_peak = _trapz(np.where(acting[a : k + 1], fa[a : k + 1], 0.0), t[a : k + 1])
         imp = _trapz(np.where(acting[sl], fa[sl], 0.0), t[sl])
+        lo = max(a, 1)
+        closes = np.flatnonzero(closed[lo : k + 1] & ~closed[lo - 1 : k]) + lo
+        x_close = x[closes[0]] if closes.size else np.nan
+        if closes.size and x_close < REJECTION_CLOSING_FRACTION * x[k]:
+            behaviour = "rejection"
+        else:
+            behaviour = "bite" if imp_peak > 0 else "swallow"
         rows.append({
             "start_s": t[a], "period_s": t[b] - t[a], "peak_bml": x[k], "peak_time_s": t[k],
-            "i1i3_active_impulse_to_peak_ns": imp_peak, "i1i3_active_impulse_ns": imp,
-            "behaviour": "bite" if imp_peak > 0 else "swallow",
+            "i1i3_active_impulse_to_peak_ns": imp_peak, "i1i3_active_impulse_ns": imp, "grasp_close_x_bml": x_close,
+            "behaviour": behaviour,
         })
-    return pd.DataFrame(rows, columns=["start_s", "period_s", "peak_bml", "peak_time_s", "i1i3_active_impulse_to_peak_ns", "i1i3_active_impulse_ns", "behaviour"])
+    return pd.DataFrame(rows, columns=["start_s", "period_s", "peak_bml", "peak_time_s", "i1i3_active_impulse_to_peak_ns", "i1i3_active_impulse_ns",
+                                       "grasp_close_x_bml", "behaviour"])
 
 
 def settled_cycle(table: pd.DataFrame, rel_tol: float = 0.01) -> int | None:

@@ -90,7 +90,7 @@ def simulate_closed_loop(
     ----------
     controller : Controller or str
         A :class:`~buccalmass.control.spec.Controller`, a built-in name (``reduced-bite``,
-        ``reduced-swallow``, ``boolean-bite``, ``boolean-swallow``) or a TOML file.
+        ``reduced-swallow``, ``boolean-bite``, ``boolean-swallow``, ``boolean-reject``) or a TOML file.
     params : Parameters or sequence of Parameters, optional
         One parameter set or one per member; default :meth:`Parameters.default`.
     duration : float

@@ -27,8 +27,8 @@ import time
 import numba
 import numpy as np
 
-from buccalmass.control import simulate_closed_loop
-from buccalmass.control.spec import compile_controller, load_controller
+from buccalmass.control import replay_stimulus, simulate_closed_loop
+from buccalmass.control.spec import load_controller
 from buccalmass.solve import SaveAt, Tolerances, simulate
 from buccalmass.stimulus import Stimulus
 
@@ -44,20 +44,7 @@ def _median_time(fn, repeats):
 
 def replay_stimuli(ds, controller) -> list[Stimulus]:
     """Each member's controller output as a prescribed stimulus (breakpoints at its events)."""
-    cc = compile_controller(controller)
-    index = {name: k for k, name in enumerate(cc.neuron_names)}
-    out = []
-    for b in range(ds.sizes["member"]):
-        n = int(ds.n_events.values[b])
-        state = cc.neuron_init.astype(float)
-        drive = {0.0: state @ cc.motor[:, :2]}  # time -> (I2, I1/I3) [Hz] after every event at that time
-        for t, who, value in zip(ds.event_time_s.values[b, :n], ds.event_neuron.values[b, :n], ds.event_value.values[b, :n]):
-            state[index[who]] = value
-            drive[float(t)] = state @ cc.motor[:, :2]
-        times = np.array(sorted(drive))
-        freqs = np.array([drive[t] for t in times])
-        out.append(Stimulus(times, freqs[:, 0], freqs[:, 1]))
-    return out
+    return replay_stimulus(ds, controller)
 
 
 def main() -> None:

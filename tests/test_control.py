@@ -204,6 +204,28 @@ def test_one_entry_point_takes_a_controller():
         simulate(loop, form="quasi-static")
 
 
+def test_full_form_is_refused_and_the_advised_replay_runs():
+    # the closed loop integrates only the quasi-static form; the error's advice (replay the run's
+    # motor output open loop) must work, in both forms
+    from buccalmass import simulate
+    from buccalmass.control import replay_stimulus
+    from buccalmass.solve import Tolerances
+
+    with pytest.raises(InputError, match=r"replay_stimulus\(run, controller\), form='full'"):
+        simulate(load_controller("reduced-bite"), form="full", duration=8.0)
+    run = simulate_closed_loop("reduced-bite", duration=8.0, rtol=1e-10)
+    stim = replay_stimulus(run, "reduced-bite")
+    assert stim.i2_hz[0] == 20.0 and np.allclose(stim.time_s[1:], event_table(run).time_s.values[[1, -1]])
+    qs = simulate(stim, form="quasi-static", duration=8.0, tolerances=Tolerances(1e-10))
+    peak = float(run.peak_protraction_bml)
+    assert abs(float(qs.peak_protraction_bml) - peak) < 1e-7  # same drive, same form (measured: 1.6e-9 BML)
+    full = simulate(stim, form="full", duration=8.0)
+    assert full.status.item() == "ok"
+    # the inertial form's peak is that of the quasi-static one within the pipeline's warning level
+    # for form differences, 0.005 BML (measured from this code: 9e-6 BML)
+    assert abs(float(full.peak_protraction_bml) - peak) < 0.005
+
+
 def test_summary_only_matches_full():
     full = simulate_closed_loop("boolean-swallow", duration=20.0, thresholds={"x_b64_swallow": [0.11, 0.12]})
     summ = simulate_closed_loop("boolean-swallow", duration=20.0, thresholds={"x_b64_swallow": [0.11, 0.12]}, summary_only=True)

@@ -147,8 +147,14 @@ def _closed_loop(stimulus, params, form, solver, tolerances, save, duration, on_
 
     if not isinstance(stimulus, (Controller, ClosedLoop)):
         return None
-    if form != "quasi-static" or solver is not None:
-        raise InputError("a closed-loop controller runs the quasi-static form with its own compiled solver: pass form='quasi-static' and no solver")
+    if solver is not None:
+        raise InputError("a closed-loop controller runs with its own compiled solver (events located on its dense output): pass no solver")
+    if form != "quasi-static":
+        # the closed loop (compiled kernel and SciPy reference) integrates only the quasi-static form,
+        # whose force balance carries the load; the full form has no load term (docs/control.md)
+        raise InputError(f"form={form!r} with a controller: the closed loop integrates only the quasi-static form (where its load enters "
+                         "the force balance); pass form='quasi-static', or replay the run's motor output in the full form: "
+                         "simulate(buccalmass.control.replay_stimulus(run, controller), form='full', duration=...)")
     if duration is None:
         raise InputError("a closed-loop controller needs duration=SECONDS")
     from .control.run import simulate_closed_loop

@@ -10,12 +10,13 @@
 See docs/control.md.
 """
 
-from .run import event_table, simulate_closed_loop
+from .run import event_table, replay_stimulus, simulate_closed_loop
 from .spec import ClosedLoop, Comparator, Controller, Load, SensoryInput, builtin_controllers, builtin_loads, compile_controller, load_controller, load_load
 
 __all__ = [
     "simulate_closed_loop",
     "event_table",
+    "replay_stimulus",
     "Controller",
     "ClosedLoop",
     "Comparator",

@@ -21,7 +21,7 @@ from .kernel import N_INFO, OK, STALLED, STATUS_MESSAGES, STATUS_NAMES, run_batc
 from .logic import N_LOOP_STATE, S_GRASP
 from .spec import CompiledController, Controller, Load, compile_controller, load_controller, load_load
 
-__all__ = ["simulate_closed_loop", "event_table", "DEFAULT_RTOL", "LOOP_STATE_SCALE"]
+__all__ = ["simulate_closed_loop", "event_table", "replay_stimulus", "DEFAULT_RTOL", "LOOP_STATE_SCALE"]
 
 #: Default relative tolerance [-] (the open-loop engine's default, :data:`buccalmass.engine.DEFAULT_RTOL`).
 DEFAULT_RTOL = 1e-6
@@ -248,3 +248,35 @@ def event_table(ds: xr.Dataset):
         "value": ds["event_value"].values[:n].astype(int),
     })
 
+
+def replay_stimulus(run: xr.Dataset, controller: Controller | str):
+    """The motor output of a closed-loop run as a prescribed open-loop stimulus.
+
+    ``run`` is :func:`simulate_closed_loop`'s Dataset of ``controller`` (the same controller);
+    its event log gives the neurons' states, and the motor map their I2 and I1/I3 frequencies
+    [Hz], from each event on.  Returns a :class:`buccalmass.stimulus.Stimulus` (a list of them,
+    one per member, for a batch).  Replaying it with :func:`buccalmass.solve.simulate` runs the
+    same drive open loop, e.g. in the full inertial form, which the closed loop does not
+    integrate (docs/control.md); the grasp command and any load are not part of an open-loop
+    stimulus and are dropped.
+    """
+    from ..stimulus import Stimulus
+
+    cc = compile_controller(_as_controller(controller))
+    index = {name: k for k, name in enumerate(cc.neuron_names)}
+    batch = "member" in run.dims
+    out = []
+    for b in range(run.sizes["member"] if batch else 1):
+        r = run.isel(member=b) if batch else run
+        n = int(r.n_events)
+        state = cc.neuron_init.astype(float)
+        drive = {0.0: state @ cc.motor[:, :2]}  # time [s] -> (I2, I1/I3) [Hz] after every event at that time
+        for t, who, value in zip(r.event_time_s.values[:n], r.event_neuron.values[:n], r.event_value.values[:n]):
+            if str(who) not in index:
+                raise InputError(f"replay_stimulus: the run's event log names neuron {who!r}, which controller {cc.name!r} does not have")
+            state[index[str(who)]] = value
+            drive[float(t)] = state @ cc.motor[:, :2]
+        times = np.array(sorted(drive))
+        freqs = np.array([drive[t] for t in times])
+        out.append(Stimulus(times, freqs[:, 0], freqs[:, 1]))
+    return out if batch else out[0]

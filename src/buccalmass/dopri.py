@@ -72,7 +72,23 @@ from .forces import i1i3_active_axial_force, muscle_axial_forces, muscle_state
 from .muscle import active_fraction
 from .summary import moves_peak_time
 
-__all__ = ["advance", "integrate", "locate_zero", "level_crossing", "run_members", "new_carry", "fresh_carry", "first_sample", "N_WORK", "OK", "MAX_STEPS", "NOT_FINITE", "STEP_TOO_SMALL", "EVENT", "PAUSED"]
+__all__ = [
+    "advance",
+    "integrate",
+    "locate_zero",
+    "level_crossing",
+    "run_members",
+    "new_carry",
+    "fresh_carry",
+    "first_sample",
+    "N_WORK",
+    "OK",
+    "MAX_STEPS",
+    "NOT_FINITE",
+    "STEP_TOO_SMALL",
+    "EVENT",
+    "PAUSED",
+]
 
 # Status codes of a run.
 OK, MAX_STEPS, NOT_FINITE, STEP_TOO_SMALL, EVENT, PAUSED, RUNNING = 0, 1, 2, 3, 4, 5, -1

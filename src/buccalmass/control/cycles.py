@@ -83,8 +83,9 @@ def cycle_table(run: xr.Dataset) -> pd.DataFrame:
             "i1i3_active_impulse_to_peak_ns": imp_peak, "i1i3_active_impulse_ns": imp, "grasp_close_x_bml": x_close,
             "behaviour": behaviour,
         })
-    return pd.DataFrame(rows, columns=["start_s", "period_s", "peak_bml", "peak_time_s", "i1i3_active_impulse_to_peak_ns", "i1i3_active_impulse_ns",
-                                       "grasp_close_x_bml", "behaviour"])
+    columns = ["start_s", "period_s", "peak_bml", "peak_time_s", "i1i3_active_impulse_to_peak_ns", "i1i3_active_impulse_ns",
+               "grasp_close_x_bml", "behaviour"]
+    return pd.DataFrame(rows, columns=columns)
 
 
 def settled_cycle(table: pd.DataFrame, rel_tol: float = 0.01) -> int | None:

@@ -112,7 +112,16 @@ def closed_loop_report(duration: float = 60.0, params: Parameters | None = None)
             {"start_s": float(r.start_s), "period_s": float(r.period_s), "peak_bml": float(r.peak_bml), "behaviour": r.behaviour}
             for r in tb.itertuples() if r.start_s + r.period_s > 15.0
         ][:5]
+    for start, lc_after in (("boolean-swallow", 0), ("boolean-reject", 1)):  # swallow <-> rejection by Lc alone
+        ctl = load_controller(start).with_inputs(Lc=[(0.0, 1 - lc_after), (25.0, lc_after)])
+        tb = cycle_table(simulate_closed_loop(ctl, params, duration))
+        switches[f"{start} Lc->{lc_after} at 25 s"] = [
+            {"start_s": float(r.start_s), "period_s": float(r.period_s), "peak_bml": float(r.peak_bml), "behaviour": r.behaviour}
+            for r in tb.itertuples() if r.start_s + r.period_s > 15.0
+        ][:5]
     out["sensory_switch"] = switches
+    # rejection (no animal period in the notes to compare with)
+    out["rejection"] = _cycle_summary(simulate_closed_loop("boolean-reject", params, duration))
     return out
 
 

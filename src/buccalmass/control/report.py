@@ -126,7 +126,7 @@ def closed_loop_report(duration: float = 60.0, params: Parameters | None = None)
 
 
 def write_figures(out_dir, params: Parameters | None = None) -> list:
-    """docs/figures/closed_loop.png (four presets, one with a breakable seaweed) and closed_loop_x_on.png."""
+    """docs/figures/closed_loop.png (five runs: presets, a breakable seaweed, two sensory switches) and closed_loop_x_on.png."""
     from pathlib import Path
 
     from ..io import atomic_path
@@ -141,6 +141,8 @@ def write_figures(out_dir, params: Parameters | None = None) -> list:
         "reduced-bite": simulate_closed_loop("reduced-bite", params, 30.0),
         "boolean-swallow, G -> 0 (bite) at 15 s": simulate_closed_loop(
             load_controller("boolean-swallow").with_inputs(G=[(0.0, 1), (15.0, 0)]), params, 30.0),
+        "boolean-swallow, Lc -> 0 (rejection) at 15 s": simulate_closed_loop(
+            load_controller("boolean-swallow").with_inputs(Lc=[(0.0, 1), (15.0, 0)]), params, 30.0),
     }
     files = []
     with atomic_path(out_dir / "closed_loop.png") as tmp:

@@ -15,7 +15,7 @@ __all__ = ["plot_closed_loop_runs", "plot_x_on_sweep"]
 
 
 def plot_closed_loop_runs(runs: dict, unstable_bml: float | None = None) -> Figure:
-    """One row per run (``{title: Dataset}``): X [BML], and I2/I1/I3 drive as bars below."""
+    """One row per run (``{title: Dataset}``): X [BML], and I2/I1/I3 drive and the grasper closed as bars below."""
     fig = Figure(figsize=(10, 2.4 * len(runs)), layout="constrained")
     axes = np.atleast_1d(fig.subplots(len(runs), 1, sharex=True))
     for ax, (title, ds) in zip(axes, runs.items()):
@@ -24,6 +24,9 @@ def plot_closed_loop_runs(runs: dict, unstable_bml: float | None = None) -> Figu
         lo = -0.15
         ax.fill_between(t, lo, lo + 0.04 * (ds.i2_hz.values > 0), step="post", color="tab:blue", alpha=0.6, label="I2 driven")
         ax.fill_between(t, lo + 0.05, lo + 0.05 + 0.04 * (ds.i1i3_hz.values > 0), step="post", color="tab:red", alpha=0.6, label="I1/I3 driven")
+        if "grasp" in ds:
+            ax.fill_between(t, lo + 0.10, lo + 0.10 + 0.04 * (ds.grasp.values >= 0.5), step="post", color="tab:olive", alpha=0.6,
+                            label="grasper closed (g >= 0.5)")
         if "load_n" in ds and np.nanmax(ds.load_n.values) > 0:
             ax2 = ax.twinx()
             ax2.plot(t, ds.load_n.values, color="tab:green", lw=0.8)

@@ -58,7 +58,7 @@ def test_zero_of_a_curved_switching_function(c, most):
     assert 0.0 <= (th - exact) * h <= dopri.EVENT_TIME_TOLERANCE + 1e-16  # the right end of the bracket, past the zero
     # bisection needs ceil(log2(h / 1e-10)) = 30 evaluations here (independent count); the
     # Illinois method fewer unless g is extremely curved (g(1) = e^30 - 2 for c = 30): measured
-    # from this code (commit after 77d8252): 9, 13, 42 for c = 1, 3, 30
+    # from this code (commit 3cfd9f0): 9, 13, 42 for c = 1, 3, 30
     assert count[0] - 2 <= most
 
 

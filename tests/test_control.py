@@ -103,14 +103,40 @@ def test_sensory_input_switches_the_circuit_within_one_cycle(start, after):
     assert first_complete.behaviour == after and set(later.behaviour) == {after}
 
 
+def test_boolean_reject_cycles_are_rejections():
+    # the circuit's rejection inputs (Lc = 0, Lm = 1, G = 1; Webster-Wood et al. 2020): every
+    # cycle, identified from the mechanics, closes the grasper at the start of protraction
+    # (cycles.REJECTION_CLOSING_FRACTION) and keeps cycling (no stall, no chattering)
+    ds = simulate_closed_loop("boolean-reject", duration=60.0)
+    tb = cycle_table(ds)
+    assert ds.status.item() == "ok" and len(tb) >= 5
+    assert set(tb.behaviour) == {"rejection"}
+    assert (tb.peak_bml > 0.45).all()  # measured from this code: 0.50 BML (the terminator's 0.50 BML ends I1/I3)
+
+
+@pytest.mark.parametrize("start,lc_after,after", [("boolean-swallow", 0, "rejection"), ("boolean-reject", 1, "swallow")])
+def test_chemical_input_switches_swallow_and_rejection_within_one_cycle(start, lc_after, after):
+    # only the schedule of Lc (chemical stimulus at the lips) changes at 25 s; the behaviour of
+    # each cycle comes from its mechanics (grasper closing vs protraction, I1/I3's impulse)
+    t_switch = 25.0
+    ctl = load_controller(start).with_inputs(Lc=[(0.0, 1 - lc_after), (t_switch, lc_after)])
+    tb = cycle_table(simulate_closed_loop(ctl, duration=60.0))
+    before = tb[tb.start_s + tb.period_s <= t_switch]
+    assert len(before) >= 2 and set(before.behaviour) == {"swallow" if after == "rejection" else "rejection"}
+    later = tb[tb.start_s >= t_switch]
+    assert len(later) >= 3 and later.iloc[0].behaviour == after and set(later.behaviour) == {after}
+
+
 # --------------------------------------------------------------------------- numerics
 
 
-@pytest.mark.parametrize("name,load", [("reduced-swallow", None), ("boolean-swallow", None), ("reduced-swallow", "seaweed-breakable")])
+@pytest.mark.parametrize("name,load", [("reduced-swallow", None), ("boolean-swallow", None), ("reduced-swallow", "seaweed-breakable"),
+                                       ("boolean-bite", None)])
 def test_compiled_and_scipy_event_times_agree(name, load):
     # both paths at tolerances where their event times have converged: at compiled rtol 1e-10 the
     # compiled path's own global error is 1.7e-6 s by 10 s (measured from this code, boolean-swallow);
-    # at 1e-12 the two agree to 1.2e-7 s
+    # at 1e-12 the two agree to 8.4e-9 s (measured with dopri.locate_zero, docs/numerics.md; the
+    # former inline root-finder: 1.2e-7 s, and boolean-bite's log in another order)
     ref = simulate_reference(name, duration=10.0, load=load, rtol=1e-11)["events"]
     ev = event_table(simulate_closed_loop(name, duration=10.0, load=load, rtol=1e-12))
     assert len(ev) == len(ref) > 3 and list(ev.neuron) == list(ref.neuron) and list(ev.value) == list(ref.value)
@@ -176,6 +202,28 @@ def test_one_entry_point_takes_a_controller():
         simulate(loop, duration=12.0)
     with pytest.raises(InputError, match="needs duration"):
         simulate(loop, form="quasi-static")
+
+
+def test_full_form_is_refused_and_the_advised_replay_runs():
+    # the closed loop integrates only the quasi-static form; the error's advice (replay the run's
+    # motor output open loop) must work, in both forms
+    from buccalmass import simulate
+    from buccalmass.control import replay_stimulus
+    from buccalmass.solve import Tolerances
+
+    with pytest.raises(InputError, match=r"replay_stimulus\(run, controller\), form='full'"):
+        simulate(load_controller("reduced-bite"), form="full", duration=8.0)
+    run = simulate_closed_loop("reduced-bite", duration=8.0, rtol=1e-10)
+    stim = replay_stimulus(run, "reduced-bite")
+    assert stim.i2_hz[0] == 20.0 and np.allclose(stim.time_s[1:], event_table(run).time_s.values[[1, -1]])
+    qs = simulate(stim, form="quasi-static", duration=8.0, tolerances=Tolerances(1e-10))
+    peak = float(run.peak_protraction_bml)
+    assert abs(float(qs.peak_protraction_bml) - peak) < 1e-7  # same drive, same form (measured: 1.6e-9 BML)
+    full = simulate(stim, form="full", duration=8.0)
+    assert full.status.item() == "ok"
+    # the inertial form's peak is that of the quasi-static one within the pipeline's warning level
+    # for form differences, 0.005 BML (measured from this code: 9e-6 BML)
+    assert abs(float(full.peak_protraction_bml) - peak) < 0.005
 
 
 def test_summary_only_matches_full():
@@ -303,7 +351,7 @@ def test_cli_writes_events_beside_csv_and_inside_netcdf(tmp_path, capsys):
 
 
 def test_presets_parse():
-    for name in ("reduced-bite", "reduced-swallow", "boolean-bite", "boolean-swallow"):
+    for name in ("reduced-bite", "reduced-swallow", "boolean-bite", "boolean-swallow", "boolean-reject"):
         assert load_controller(name).name == name
     for name in ("ramp", "seaweed", "seaweed-breakable", "seaweed-latching"):
         assert isinstance(load_load(name), Load)

@@ -112,12 +112,21 @@ def closed_loop_report(duration: float = 60.0, params: Parameters | None = None)
             {"start_s": float(r.start_s), "period_s": float(r.period_s), "peak_bml": float(r.peak_bml), "behaviour": r.behaviour}
             for r in tb.itertuples() if r.start_s + r.period_s > 15.0
         ][:5]
+    for start, lc_after in (("boolean-swallow", 0), ("boolean-reject", 1)):  # swallow <-> rejection by Lc alone
+        ctl = load_controller(start).with_inputs(Lc=[(0.0, 1 - lc_after), (25.0, lc_after)])
+        tb = cycle_table(simulate_closed_loop(ctl, params, duration))
+        switches[f"{start} Lc->{lc_after} at 25 s"] = [
+            {"start_s": float(r.start_s), "period_s": float(r.period_s), "peak_bml": float(r.peak_bml), "behaviour": r.behaviour}
+            for r in tb.itertuples() if r.start_s + r.period_s > 15.0
+        ][:5]
     out["sensory_switch"] = switches
+    # rejection (no animal period in the notes to compare with)
+    out["rejection"] = _cycle_summary(simulate_closed_loop("boolean-reject", params, duration))
     return out
 
 
 def write_figures(out_dir, params: Parameters | None = None) -> list:
-    """docs/figures/closed_loop.png (four presets, one with a breakable seaweed) and closed_loop_x_on.png."""
+    """docs/figures/closed_loop.png (five runs: presets, a breakable seaweed, two sensory switches) and closed_loop_x_on.png."""
     from pathlib import Path
 
     from ..io import atomic_path
@@ -132,6 +141,8 @@ def write_figures(out_dir, params: Parameters | None = None) -> list:
         "reduced-bite": simulate_closed_loop("reduced-bite", params, 30.0),
         "boolean-swallow, G -> 0 (bite) at 15 s": simulate_closed_loop(
             load_controller("boolean-swallow").with_inputs(G=[(0.0, 1), (15.0, 0)]), params, 30.0),
+        "boolean-swallow, Lc -> 0 (rejection) at 15 s": simulate_closed_loop(
+            load_controller("boolean-swallow").with_inputs(Lc=[(0.0, 1), (15.0, 0)]), params, 30.0),
     }
     files = []
     with atomic_path(out_dir / "closed_loop.png") as tmp:

@@ -7,7 +7,8 @@ tables here (:data:`TIME_COURSES`, :data:`SUMMARY`) by :func:`build_dataset`:
 * time courses over ``time`` [s] (and ``member`` for a batch), in this order,
   which is also the order of the CSV columns after ``time_s``;
 * summary variables, one value per member (0-d for a single run): the outcome
-  (``status``, ``message``), the summary of :mod:`buccalmass.summary`, the work
+  (``status``, ``message``), the summary of :mod:`buccalmass.summary`, the final
+  state (``final_*``: where the run ends, from which its end equilibrium is found), the work
   done (``steps``, ``rhs_evaluations``) and the self-checks of :mod:`buccalmass.checks`.
 """
 
@@ -64,6 +65,10 @@ SUMMARY: tuple[Variable, ...] = (
     Variable("i1i3_protracts", "1", "I1/I3 assisted protraction (impulse up to the peak > 0)"),
     Variable("i1i3_active_impulse_ns", "N s", "integral of the active part of I1/I3's axial force while Act_I1I3 > 0"),
     Variable("i1i3_active_time_s", "s", "time during which Act_I1I3 > 0"),
+    Variable("final_x_bml", "BML", "displacement from rest at the end of the run (the last state, also of a summary-only run)"),
+    Variable("final_act_i2", "1", "I2 activation Act (eq 6c) at the end of the run"),
+    Variable("final_act_i1i3", "1", "I1/I3 activation Act (eq 6c) at the end of the run"),
+    Variable("final_maxwell_force_n", "N", "force in the hinge's Maxwell element at the end of the run"),
     Variable("steps", "1", "integration steps (accepted and rejected)"),
     Variable("rhs_evaluations", "1", "right-hand-side evaluations"),
     Variable("integration_error_bml", "BML", "largest difference of x_bml from a run of the same form at 10x tighter tolerance (NaN: not checked)"),

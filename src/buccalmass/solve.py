@@ -293,8 +293,29 @@ def _summary(raw: RawSolution, problem: Problem, courses) -> dict:
             if "i1i3_active_impulse_ns" not in quad:
                 out["i1i3_active_impulse_ns"][b], out["i1i3_active_time_s"][b] = active_summary(
                     t, courses["a_i1i3"][b] - problem.P[b].activation_offset, courses["f_i1i3_active_n"][b])
+    out.update(_final_state(raw, problem))
     out["steps"], out["rhs_evaluations"] = raw.steps, raw.rhs_evaluations
     return out
+
+
+#: Summary variables of the state a run ends in (schema ``final_*``).
+FINAL_STATE = ("final_x_bml", "final_act_i2", "final_act_i1i3", "final_maxwell_force_n")
+
+
+def _final_state(raw: RawSolution, problem: Problem) -> dict:
+    """Where each run ends: displacement [BML], activations Act (eq 6c) [-], Maxwell force [N],
+    from the solver's final state or, for solvers that keep only samples, the last sample
+    (the sample at the duration: the same state)."""
+    y = raw.final_state if raw.final_state is not None else raw.states[:, -1, :]
+    P = problem.P
+    a0 = P.activation_offset
+    act = lambda a: np.clip(a - a0, 0.0, 1.0)  # [1] eq 6c
+    return {
+        "final_x_bml": (y[:, S_X] - P.rest_position) / P.buccal_mass_length,
+        "final_act_i2": act(y[:, S_A_I2]),
+        "final_act_i1i3": act(y[:, S_A_I1I3]),
+        "final_maxwell_force_n": y[:, S_FM].copy(),
+    }
 
 
 def _self_checks(raw: RawSolution, problem: Problem, solver, courses) -> dict:
@@ -323,7 +344,7 @@ def _assemble(raw: RawSolution, problem: Problem, solver, stimuli, param_list, s
     status, message = raw.status.copy(), raw.message.copy()
     failed = checks.check_members(status, message, problem.time, courses, problem.P, extra["integration_error_bml"]
                                   if getattr(solver, "checks_accuracy", False) and problem.form == "full" else None)
-    for name in ("peak_protraction_bml", "peak_time_s", "i1i3_protraction_impulse_ns", "i1i3_active_impulse_ns", "i1i3_active_time_s"):
+    for name in ("peak_protraction_bml", "peak_time_s", "i1i3_protraction_impulse_ns", "i1i3_active_impulse_ns", "i1i3_active_time_s", *FINAL_STATE):
         summary[name][failed] = np.nan
     summary["i1i3_protracts"] = np.array([i1i3_protracts(x) if s == "ok" else False for x, s in zip(summary["i1i3_protraction_impulse_ns"], status)])
     summary.update(extra, status=status, message=message)

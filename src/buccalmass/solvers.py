@@ -112,7 +112,9 @@ class RawSolution:
     """What a solver returns: per member ``status`` (a name, "ok" on success),
     ``message``, ``steps``, ``rhs_evaluations``; ``states`` (members x times x
     N_STATE) unless summary-only; ``quadratures`` the solver's own summary
-    quantities (name → per-member array), if it integrates them."""
+    quantities (name → per-member array), if it integrates them; ``final_state``
+    (members x N_STATE) the state at the end of each run [SI], if the solver keeps it
+    without the samples (else the last sample of ``states`` is used)."""
 
     time: np.ndarray
     states: np.ndarray | None
@@ -121,6 +123,7 @@ class RawSolution:
     steps: np.ndarray
     rhs_evaluations: np.ndarray
     quadratures: dict
+    final_state: np.ndarray | None = None
 
 
 def _raw(problem: Problem, states) -> RawSolution:
@@ -367,6 +370,7 @@ class DormandPrince:
             "i1i3_active_impulse_ns": works[:, 0, dopri.Q_ACTIVE].copy(),
             "i1i3_active_time_s": works[:, 0, dopri.T_ACTIVE].copy(),
         }
+        raw.final_state = works[:, 0, :N_STATE].copy()  # where each run ended (also summary-only)
         return raw
 
 

@@ -96,6 +96,7 @@ __all__ = [
     "i1i3_force_verdict",
     "i1i3_attractor",
     "i1i3_attractors",
+    "end_attractors",
     "run_behaviours",
 ]
 
@@ -155,7 +156,7 @@ def i1i3_attractors(runs: Sequence[xr.Dataset], params: Parameters | None = None
         (midpoints of every attracting set at the final activations) [BML],
         ``final_act_i2``, ``final_act_i1i3`` [-].
     """
-    from .equilibria import find_equilibria, settle_many
+    from .equilibria import find_equilibria
 
     params = params or Parameters.default()
     p = params.record
@@ -164,14 +165,12 @@ def i1i3_attractors(runs: Sequence[xr.Dataset], params: Parameters | None = None
     a13 = np.array([float(np.clip(r["act_i1i3"].values[-1], 0.0, 1.0)) for r in runs])
     x0 = np.array([float(r["x_bml"].values[-1]) for r in runs])
     fm = np.array([float(r["maxwell_force_n"].values[-1]) if "maxwell_force_n" in r else 0.0 for r in runs])
-    settled = settle_many(x0, a2, a13, fm, params, duration=settle_s)
+    settled, labels = end_attractors(x0, a2, a13, fm, params, settle_s=settle_s)
     out = []
     for i in range(len(runs)):
         sets = [e for e in find_equilibria(a2[i], a13[i], p) if e.attracting]
-        # anterior of the ring plane (X > 0) I1/I3 holds the sphere forward, posterior back (Fig 4e)
-        label = "protracted" if rest + settled[i] * bml > 0.0 else "retracted"
         out.append({
-            "attractor": label,
+            "attractor": str(labels[i]),
             "n_attractors": len(sets),
             "settled_bml": float(settled[i]),
             "attractors_bml": [float((e.position_m - rest) / bml) for e in sets],
@@ -179,6 +178,39 @@ def i1i3_attractors(runs: Sequence[xr.Dataset], params: Parameters | None = None
             "final_act_i1i3": float(a13[i]),
         })
     return out
+
+
+#: Tolerance of the continuation to the end attractor [-] (:func:`end_attractors`).
+ATTRACTOR_RTOL = 1e-8
+
+
+def end_attractors(x_bml, act_i2, act_i1i3, maxwell_force, params=None, *, settle_s: float = 200.0,
+                   rtol: float = ATTRACTOR_RTOL, on_failure: str = "raise") -> tuple[np.ndarray, np.ndarray]:
+    """Where runs that end at ``x_bml`` [BML] with activations ``act_i2``, ``act_i1i3`` [-] and
+    Maxwell force ``maxwell_force`` [N] settle, and which side that is (module docstring).
+
+    The one definition of "the equilibrium the run ends in": the final state continued at the
+    final activations for ``settle_s`` [s] (:func:`~buccalmass.analysis.equilibria.settle_many`,
+    one compiled batch, relative tolerance ``rtol`` [-]); "protracted" if the settled position
+    is anterior of the ring plane (X > 0, where I1/I3's mechanical advantage is positive, Fig
+    4e), "retracted" otherwise.  ``params``: one Parameters or one per run.  With
+    ``on_failure="status"`` a run with a non-finite end (a failed run) or a failed
+    continuation gives NaN and the label "".
+
+    Returns
+    -------
+    (settled [BML], labels) : arrays over the runs
+    """
+    from .equilibria import settle_many
+
+    settled = settle_many(x_bml, act_i2, act_i1i3, maxwell_force, params, duration=settle_s, rtol=rtol, on_failure=on_failure)
+    qs = params if isinstance(params, (list, tuple)) else [params or Parameters.default()]
+    bml = np.array([q["buccal_mass_length"] for q in qs])
+    rest = np.array([q["rest_position"] for q in qs])
+    x_m = rest + settled * bml
+    # anterior of the ring plane (X > 0) I1/I3 holds the sphere forward, posterior back (Fig 4e)
+    labels = np.where(np.isnan(settled), "", np.where(x_m > 0.0, "protracted", "retracted")).astype(object)
+    return settled, labels
 
 
 #: Tolerance on the model's *mean* peak per behaviour [BML].  Bites: 3 in vivo SDs

@@ -62,7 +62,7 @@ from numba import njit
 from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
-from ..dynamics import S_FM, S_X, held_state, holding_inputs, net_force, quasi_static_velocity, rhs_quasi_static_at
+from ..dynamics import S_A_I1I3, S_A_I2, S_FM, S_X, held_state, holding_inputs, net_force, quasi_static_velocity, rhs_quasi_static_at
 from ..errors import InputError, SolverError
 from ..forces import axial_forces
 from ..hinge import maxwell_damping, maxwell_stiffness
@@ -492,7 +492,7 @@ def settle(x0_bml: float, act_i2: float, act_i1i3: float, params=None, *, durati
 
 
 def settle_many(x0_bml, act_i2, act_i1i3, maxwell_force=0.0, params=None, *, duration: float = 200.0,
-                rtol: float = 1e-8) -> np.ndarray:
+                rtol: float = 1e-8, on_failure: str = "raise") -> np.ndarray:
     """Long-time positions [BML] of many runs at constant activation, in one compiled batch.
 
     Member i starts at rest at ``x0_bml[i]`` [BML] with Maxwell force
@@ -505,35 +505,55 @@ def settle_many(x0_bml, act_i2, act_i1i3, maxwell_force=0.0, params=None, *, dur
     :func:`constant_activation_run` does with the holding inputs).  Agrees with
     :func:`settle` to the tolerances (``tests/test_equilibria.py``).
 
+    ``params``: one Parameters for every member (default: the defaults) or one per member
+    (a sweep's members).  ``on_failure="status"``: a member that fails, or whose start is
+    not finite (a failed run's NaN end state), is NaN instead of raising.
+
     Raises
     ------
     SolverError
-        If a member fails (naming it).
+        If a member fails (naming it), unless ``on_failure="status"``.
     """
     from ..params import record_array
     from ..solvers import DormandPrince, Problem, Tolerances
 
+    if on_failure not in ("raise", "status"):
+        raise InputError(f"on_failure must be 'raise' or 'status', got {on_failure!r}")
     x0, a2, a13, fm = np.broadcast_arrays(*(np.atleast_1d(np.asarray(v, dtype=float)) for v in (x0_bml, act_i2, act_i1i3, maxwell_force)))
     n = x0.size
+    skip = ~(np.isfinite(x0) & np.isfinite(a2) & np.isfinite(a13) & np.isfinite(fm))
+    if skip.any() and on_failure == "raise":
+        raise InputError(f"settle_many: member {int(np.flatnonzero(skip)[0])} has a non-finite start")
+    x0, a2, a13, fm = (np.where(skip, 0.0, v) for v in (x0, a2, a13, fm))
     for a, what in ((a2, "I2 activation"), (a13, "I1/I3 activation")):
-        for v in a:
+        for v in np.unique(a):
             _check_activation(float(v), what)
-    params = params if isinstance(params, Parameters) else Parameters.default() if params is None else None
-    if params is None:
-        raise InputError("settle_many needs a Parameters object (or None for the defaults)")
-    P = record_array([params] * n)
+    if params is None or isinstance(params, Parameters):
+        param_list = [params or Parameters.default()]
+    elif isinstance(params, (list, tuple)) and len(params) == n and all(isinstance(q, Parameters) for q in params):
+        param_list = list(params)
+    else:
+        raise InputError(f"settle_many needs a Parameters object, None for the defaults, or {n} of them (one per member)")
+    P = record_array(param_list)
+    if len(param_list) == 1:
+        P = np.repeat(P, n).view(np.recarray)
+    bml, rest = P.buccal_mass_length.copy(), P.rest_position.copy()
+    y0 = np.zeros((n, 5))
+    y0[:, S_X] = rest + x0 * bml  # the state of held_state, vectorised: at rest, activations held
+    y0[:, S_A_I2] = a2 + P.activation_offset
+    y0[:, S_A_I1I3] = a13 + P.activation_offset
+    y0[:, S_FM] = fm
     P.activation_time_constant[:] = np.inf  # frozen activations: eq 6b with an infinite time constant
-    p = params.record
-    bml, rest = p.buccal_mass_length, p.rest_position
-    y0 = np.stack([held_state(rest + float(x) * bml, float(u), float(w), float(f), p) for x, u, w, f in zip(x0, a2, a13, fm)])
     time = np.array([0.0, float(duration)])
     problem = Problem("quasi-static", P, np.ascontiguousarray(y0), np.tile(time, (n, 1)), np.zeros((n, 1)), np.zeros((n, 1)),
-                      np.ones(n, dtype=np.int64), time, float(duration), Tolerances(rtol, rtol))
+                      np.ones(n, dtype=np.int64), time, float(duration), Tolerances(rtol, rtol), summary_only=True)
     raw = DormandPrince(max_steps=1_000_000).solve(problem)
-    bad = np.flatnonzero(raw.status != "ok")
-    if bad.size:
+    bad = np.flatnonzero((raw.status != "ok") & ~skip)
+    if bad.size and on_failure == "raise":
         raise SolverError(f"constant-activation run {int(bad[0])} of {n} from {x0[bad[0]]:g} BML failed: {raw.message[bad[0]]}")
-    return (raw.states[:, -1, S_X] - rest) / bml
+    out = (raw.final_state[:, S_X] - rest) / bml
+    out[skip | (raw.status != "ok")] = np.nan
+    return out
 
 
 def basin_boundary(act_i1i3: float, params=None, *, act_i2: float = 0.0) -> float:

@@ -17,7 +17,7 @@ import xarray as xr
 
 from ..errors import InputError
 
-__all__ = ["cycle_table", "settled_cycle", "BEHAVIOURS"]
+__all__ = ["cycle_table", "settled_cycle", "i2_onsets_from_events", "periods_from_events", "BEHAVIOURS"]
 
 BEHAVIOURS = ("bite", "swallow")
 
@@ -71,3 +71,50 @@ def settled_cycle(table: pd.DataFrame, rel_tol: float = 0.01) -> int | None:
         if close[i:].all():
             return i
     return None
+
+
+def i2_onsets_from_events(neuron_init: np.ndarray, motor_i2_hz: np.ndarray, times: np.ndarray, neurons: np.ndarray,
+                          values: np.ndarray) -> np.ndarray:
+    """Onsets of the controller's I2 drive [s] from a run's event log alone (no time courses).
+
+    The drive is the sum of the I2 frequencies [Hz] of the neurons that are on (the motor
+    map, :func:`buccalmass.control.logic.motor_outputs`); it starts from ``neuron_init`` (0/1
+    per neuron) and changes only at the logged neuron changes (``times`` [s], neuron index,
+    new value; changes at one time are taken together, as the controller settles at one
+    instant).  An onset is a rise of the drive from 0, as in :func:`cycle_table`, whose
+    first cycle also starts at t = 0 when I2 is driven from the start.
+    """
+    on = np.asarray(neuron_init, dtype=bool).copy()
+    motor = np.asarray(motor_i2_hz, dtype=float)
+    onsets = []
+    driven = None  # the drive after the controller first settles at t = 0
+    i, n = 0, len(times)
+    while i < n or driven is None:
+        t = times[i] if i < n and (driven is not None or times[i] == 0.0) else 0.0
+        while i < n and times[i] == t:
+            on[int(neurons[i])] = bool(values[i])
+            i += 1
+        now = bool(motor[on].sum() > 0.0)
+        if now and not driven:
+            onsets.append(float(t))
+        driven = now
+    return np.array(onsets)
+
+
+def periods_from_events(cc, event_time_s, event_neuron, event_value, n_events, duration: float) -> list[np.ndarray]:
+    """Per member the periods of its complete cycles [s] (onset to next onset of the I2 drive,
+    :func:`i2_onsets_from_events`) from a batch's event log (the Dataset of
+    :func:`buccalmass.control.simulate_closed_loop`: ``event_time_s`` [s], ``event_neuron``
+    names, ``event_value``, ``n_events``; ``cc`` the compiled controller, for the neurons'
+    order, initial values and motor map).  Onsets after ``duration`` [s] cannot occur."""
+    index = {name: k for k, name in enumerate(cc.neuron_names)}
+    t_all = np.atleast_2d(event_time_s)
+    n_all = np.atleast_2d(event_neuron)
+    v_all = np.atleast_2d(event_value)
+    out = []
+    for b, m in enumerate(np.atleast_1d(n_events)):
+        m = max(int(m), 0)
+        neurons = np.array([index[str(x)] for x in n_all[b, :m]], dtype=np.int64)
+        onsets = i2_onsets_from_events(cc.neuron_init, cc.motor[:, 0], t_all[b, :m], neurons, v_all[b, :m])
+        out.append(np.diff(onsets[onsets <= duration]))
+    return out

@@ -29,7 +29,7 @@ import numpy as np
 
 from ..errors import InputError, SolverError
 from ..signals import Interrupted
-from .spec import SweepSpec, design_table, member_stimulus
+from .spec import THRESHOLD_PREFIX, SweepSpec, design_table, member_stimulus
 from . import store as st
 
 __all__ = ["solve_members", "compute_chunk", "run_sweep", "chunk_size_for", "SweepJob", "sweep_duration", "DEFAULT_CHUNK"]
@@ -102,6 +102,16 @@ class SweepJob:
     n_members: int
     numba_threads: int = 1
     digest: str = ""  # of the store's "spec" attribute: tells a replaced store from the old one
+    controller: Any = None  # closed loop: a buccalmass.control.spec.Controller (then no stimulus)
+    load: Any = None  # closed loop: a buccalmass.control.spec.Load or None
+
+
+#: Relative tolerance [-] of the continuation that finds the equilibrium a member ends in
+#: (:func:`buccalmass.analysis.behaviours.end_attractors`; the Fig 6 report uses 1e-8).  1e-6 is
+#: the sweep's own integration tolerance; measured at 1,024 members on one core it costs 0.34 s
+#: against 0.64 s at 1e-8 (the members' own runs: 0.77 s), and the settled positions agree to
+#: 1e-5 BML (tests/test_sweep_equilibrium.py).
+END_EQUILIBRIUM_RTOL = 1e-6
 
 
 def solve_members(stimuli, params, duration: float, dt: float, form: str, time_courses: bool) -> dict[str, np.ndarray]:
@@ -130,13 +140,61 @@ def solve_members(stimuli, params, duration: float, dt: float, form: str, time_c
     """
     from ..solve import SaveAt, simulate
 
+    from ..analysis.behaviours import end_attractors
+
     ds = simulate(stimuli, params, form=form, save=SaveAt(dt=dt, summary_only=not time_courses), duration=duration, on_failure="status")
-    out = {name: np.asarray(ds[name].values) for name in st.OUTPUTS}
+    out = {name: np.asarray(ds[name].values) for name in st.OUTPUTS if name not in st.END_EQUILIBRIUM}
     out["status"] = out["status"].astype(object)
     out["message"] = out["message"].astype(object)
+    # the equilibrium each run ends in: its final state continued at its final activations
+    # (one compiled batch per chunk; failed members, with NaN final states, give NaN and "")
+    ok = out["status"] == "ok"
+    start = [np.where(ok, out[k], np.nan) for k in ("final_x_bml", "final_act_i2", "final_act_i1i3", "final_maxwell_force_n")]
+    out["end_equilibrium_bml"], out["end_attractor"] = end_attractors(
+        *start, list(params), rtol=END_EQUILIBRIUM_RTOL, on_failure="status")
     if time_courses:
         for name in st.TIME_COURSES:
             out[name] = np.ascontiguousarray(ds[name].values)
+    return out
+
+
+def solve_closed_loop_members(controller, load, thresholds: Mapping[str, np.ndarray], params, duration: float, dt: float) -> dict[str, np.ndarray]:
+    """Run closed-loop members through :func:`buccalmass.solve.simulate` (the one call of the
+    solver for closed-loop sweeps): ``ClosedLoop(controller, load, thresholds)``, quasi-static,
+    summary only, failures as status.
+
+    Parameters
+    ----------
+    controller, load : Controller, Load or None
+        The closed loop (:mod:`buccalmass.control.spec`).
+    thresholds : mapping
+        Comparator name -> one threshold per member [the comparator's signal unit].
+    params : list of Parameters
+        One per member (SI units).
+    duration : float
+        Length of every run [s].
+    dt : float
+        Output sample spacing [s] (the peak is taken over these samples).
+
+    Returns
+    -------
+    dict
+        ``{name: array}`` for :data:`~buccalmass.sweeps.store.CLOSED_LOOP_OUTPUTS`, member first.
+    """
+    from ..control.cycles import periods_from_events
+    from ..control.spec import ClosedLoop, compile_controller
+    from ..solve import SaveAt, simulate
+
+    loop = ClosedLoop(controller, load=load, thresholds={k: np.asarray(v, dtype=float) for k, v in thresholds.items()})
+    ds = simulate(loop, list(params), form="quasi-static", duration=duration, save=SaveAt(dt=dt, summary_only=True), on_failure="status")
+    out = {name: np.asarray(ds[name].values) for name in ("status", "message", "peak_protraction_bml", "n_events", "steps", "rhs_evaluations")}
+    out["status"] = out["status"].astype(object)
+    out["message"] = out["message"].astype(object)
+    cc = compile_controller(controller, load)
+    periods = periods_from_events(cc, ds["event_time_s"].values, ds["event_neuron"].values, ds["event_value"].values, out["n_events"], duration)
+    out["n_cycles"] = np.array([p.size for p in periods], dtype=np.int64)
+    out["cycle_period_s"] = np.array([p[-1] if p.size else np.nan for p in periods])
+    out["mean_cycle_period_s"] = np.array([p.mean() if p.size else np.nan for p in periods])
     return out
 
 
@@ -148,7 +206,9 @@ def build_members(job: SweepJob, factors: Mapping[str, np.ndarray]):
     kinds = dict(zip(job.factor_names, job.factor_kinds))
     params = build_parameters(job.base_values, {k: v for k, v in factors.items() if kinds[k] == "parameter"}, n)
     placeholders = {k: v for k, v in factors.items() if kinds[k] == "placeholder"}
-    if job.template is None:
+    if job.controller is not None:
+        stimuli = None  # the controller makes the stimulus
+    elif job.template is None:
         stimuli = job.stimulus
     elif not placeholders:
         stimuli = member_stimulus(job.template, {})
@@ -167,7 +227,11 @@ def compute_chunk(job: SweepJob, chunk: int) -> int:
     path = Path(job.store)
     factors = st.read_factors(path, job.factor_names, lo, hi, job.digest)
     stimuli, params = build_members(job, factors)
-    outputs = solve_members(stimuli, params, job.duration, job.dt, job.form, job.time_courses)
+    if job.controller is not None:
+        thresholds = {name[len(THRESHOLD_PREFIX):]: v for name, v in factors.items() if name.startswith(THRESHOLD_PREFIX)}
+        outputs = solve_closed_loop_members(job.controller, job.load, thresholds, params, job.duration, job.dt)
+    else:
+        outputs = solve_members(stimuli, params, job.duration, job.dt, job.form, job.time_courses)
     st.write_chunk(path, lo, hi, chunk, outputs, job.digest)
     return hi - lo
 
@@ -180,10 +244,19 @@ def _factor_attrs(spec: SweepSpec) -> dict[str, dict[str, str]]:
         if f.kind == "parameter":
             s = SPECS[f.name]
             out[f.name] = {"units": s.unit, "long_name": f"parameter {f.name} ({s.symbol})", "factor": "parameter"}
+        elif f.kind == "threshold":
+            c = spec.controller.comparator(f.name[len(THRESHOLD_PREFIX):])
+            out[f.name] = {"units": f.unit, "long_name": f"threshold of comparator {c.name} of controller {spec.controller.name} "
+                           f"({c.signal} {c.direction})", "factor": "threshold"}
         else:
             what = "frequency" if f.unit == "Hz" else "time"
             out[f.name] = {"units": f.unit, "long_name": f"stimulus placeholder {{{f.name}}} ({what})", "factor": "placeholder"}
     return out
+
+
+def _outputs(spec: SweepSpec):
+    """The store's summary outputs: open loop :data:`~.store.OUTPUTS`, closed loop :data:`~.store.CLOSED_LOOP_OUTPUTS`."""
+    return st.CLOSED_LOOP_OUTPUTS if spec.closed_loop else st.OUTPUTS
 
 
 def _solver_description(form: str) -> str:
@@ -212,10 +285,13 @@ def store_attrs(spec: SweepSpec, duration: float, chunk_size: int) -> dict[str, 
         "chunk_size": chunk_size,
         "layout_version": st.LAYOUT_VERSION,
         "form": spec.form,
-        "solver": _solver_description(spec.form),
+        "solver": ("buccalmass.solve.simulate(ClosedLoop(...)): the closed loop's compiled Dormand-Prince 5(4) with located events, rtol 1e-06"
+                   if spec.closed_loop else _solver_description(spec.form)),
         "duration_s": duration,
         "output_interval_s": spec.dt,
-        "stimulus": spec.stimulus_template if spec.stimulus_template is not None else "stimulus_file (breakpoints in spec)",
+        "stimulus": (f"closed loop: controller {spec.controller.name}, load {spec.load.name if spec.load else 'none'} (in spec)"
+                     if spec.closed_loop else spec.stimulus_template if spec.stimulus_template is not None
+                     else "stimulus_file (breakpoints in spec)"),
     }
 
 
@@ -280,7 +356,7 @@ def plan_sweep(spec: SweepSpec, out: Path, overwrite: bool = False, chunk_size: 
         store=str(out.resolve()), factor_names=spec.factor_names, factor_kinds=tuple(f.kind for f in spec.factors),
         base_values=np.array(base.values), template=spec.stimulus_template, stimulus=spec.stimulus,
         duration=duration, dt=spec.dt, form=spec.form, time_courses=spec.time_courses,
-        chunk_size=chunk_size, n_members=spec.n_members,
+        chunk_size=chunk_size, n_members=spec.n_members, controller=spec.controller, load=spec.load,
         digest=hashlib.sha256((attrs["spec"] + str(attrs["chunk_size"]) + attrs["buccalmass_version"]).encode()).hexdigest()[:16],
     )
     return SweepPlan(spec, out, job, attrs, table, times, -(-spec.n_members // chunk_size), None if overwrite else existing)
@@ -322,12 +398,12 @@ def run_sweep(
         if scheduler:  # a bad address is bad input: find out before writing anything
             client = cluster.connect()
             if plan.existing is None:
-                st.create_store(out, plan.table, _factor_attrs(plan.spec), plan.attrs, plan.job.chunk_size, plan.times)
+                st.create_store(out, plan.table, _factor_attrs(plan.spec), plan.attrs, plan.job.chunk_size, plan.times, _outputs(plan.spec))
         else:
             # the cluster starts (workers load the engine) while the client writes the skeleton
             cluster.connect_in_background()
             if plan.existing is None:
-                st.create_store(out, plan.table, _factor_attrs(plan.spec), plan.attrs, plan.job.chunk_size, plan.times)
+                st.create_store(out, plan.table, _factor_attrs(plan.spec), plan.attrs, plan.job.chunk_size, plan.times, _outputs(plan.spec))
             client = cluster.wait()
         done = st.done_chunks(out)
         todo = [int(c) for c in np.flatnonzero(~done)]

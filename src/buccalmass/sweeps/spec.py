@@ -50,7 +50,9 @@ SENSITIVITY_KINDS = ("saltelli", "morris")
 FORMS = ("quasi-static", "full")
 #: Largest number of members of one sweep (the store holds every member's summary in one array).
 MAX_MEMBERS = 100_000_000
-_TOP_KEYS = {"stimulus", "stimulus_file", "duration_s", "form", "design", "factors", "set", "save"}
+_TOP_KEYS = {"stimulus", "stimulus_file", "controller", "load", "duration_s", "form", "design", "factors", "set", "save"}
+#: Prefix of a factor that is a threshold of the spec's closed-loop controller (``controller.x_on``).
+THRESHOLD_PREFIX = "controller."
 _PLACEHOLDER_FIELD = re.compile(r"\{([A-Za-z_][A-Za-z0-9_]*)\}")
 # one pulse of the inline form with any field a placeholder: MUSCLE=HZ@START-END
 _PULSE_FIELDS = re.compile(r"^\s*(i2|i1i3)\s*=\s*([^@\s]+)\s*@\s*([^-\s]+)\s*-\s*(\S+)\s*$")
@@ -58,13 +60,14 @@ _PULSE_FIELDS = re.compile(r"^\s*(i2|i1i3)\s*=\s*([^@\s]+)\s*@\s*([^-\s]+)\s*-\s
 
 @dataclass(frozen=True)
 class Factor:
-    """One factor of a sweep: a model parameter or a stimulus placeholder.
+    """One factor of a sweep: a model parameter, a stimulus placeholder or (kind ``threshold``,
+    named ``controller.<comparator>``) a threshold of the closed-loop controller.
 
     Either a range ``[low, high]`` (absolute values, SI units) or a list ``values``.
     """
 
     name: str
-    kind: str  # "parameter" or "placeholder"
+    kind: str  # "parameter", "placeholder" or "threshold"
     unit: str
     low: float | None = None
     high: float | None = None
@@ -109,6 +112,17 @@ class SweepSpec:
     dt: float = 1e-3
     where: str = "spec"
     source_text: str = ""
+    controller: Any = None  # a buccalmass.control.spec.Controller: a closed-loop sweep (no stimulus)
+    load: Any = None  # a buccalmass.control.spec.Load or None
+
+    @property
+    def closed_loop(self) -> bool:
+        return self.controller is not None
+
+    @property
+    def thresholds(self) -> tuple[str, ...]:
+        """The factors that are controller thresholds, as comparator names."""
+        return tuple(f.name[len(THRESHOLD_PREFIX):] for f in self.factors if f.kind == "threshold")
 
     @property
     def factor_names(self) -> tuple[str, ...]:
@@ -137,7 +151,9 @@ class SweepSpec:
     def canonical(self) -> dict[str, Any]:
         """Everything that decides the store's content, as plain JSON data (no file paths)."""
         stim: Any
-        if self.stimulus_template is not None:
+        if self.closed_loop:
+            stim = {"controller": _plain(self.controller), "load": _plain(self.load)}
+        elif self.stimulus_template is not None:
             stim = {"pulses": self.stimulus_template}
         else:
             stim = {name: getattr(self.stimulus, name).tolist() for name in ("time_s", "i2_hz", "i1i3_hz")}
@@ -159,6 +175,65 @@ class SweepSpec:
         from dataclasses import replace
 
         return replace(self, design=kind, n=n)
+
+
+def _plain(obj) -> Any:
+    """A controller or load (frozen dataclasses) as plain JSON data: every field, so the store
+    says exactly which controller ran, whether it came from a preset or a file."""
+    import dataclasses
+
+    if obj is None:
+        return None
+    if dataclasses.is_dataclass(obj):
+        return {f.name: _plain(getattr(obj, f.name)) for f in dataclasses.fields(obj)}
+    if isinstance(obj, Mapping):
+        return {str(k): _plain(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_plain(v) for v in obj]
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return repr(obj)  # "inf": JSON has no infinity
+    return obj
+
+
+def _closed_loop_inputs(data: Mapping[str, Any], where: str, base_dir: Path | None):
+    """(controller, load) of a closed-loop spec (``controller = NAME | FILE.toml``, optional
+    ``load = NAME | FILE.toml``; files relative to the spec), or (None, None)."""
+    from ..control.spec import load_controller, load_load
+
+    def resolve(value, key):
+        if not isinstance(value, str):
+            raise InputError(f"{where}: {key} must be a built-in name or a .toml file (string), got {value!r}")
+        if value.endswith(".toml") and base_dir is not None and not Path(value).is_absolute():
+            return base_dir / value
+        return value
+
+    if "controller" not in data:
+        if "load" in data:
+            raise InputError(f"{where}: load applies to a closed-loop run: give controller = NAME (e.g. 'reduced-swallow') too")
+        return None, None
+    try:
+        ctl = load_controller(resolve(data["controller"], "controller"))
+    except InputError as exc:
+        raise InputError(f"{where}: controller: {exc}") from None
+    ld = None
+    if "load" in data:
+        try:
+            ld = load_load(resolve(data["load"], "load"))
+        except InputError as exc:
+            raise InputError(f"{where}: load: {exc}") from None
+    return ctl, ld
+
+
+def _factor_items(raw: Mapping[str, Any]) -> list[tuple[str, Any]]:
+    """The [factors] entries; ``controller.x_on = ...`` (a TOML dotted key, i.e. a table
+    ``controller``) becomes the factor ``controller.x_on``."""
+    items = []
+    for name, value in raw.items():
+        if name == "controller" and isinstance(value, dict) and set(value) != {"values"}:
+            items.extend((THRESHOLD_PREFIX + k, v) for k, v in value.items())
+        else:
+            items.append((name, value))
+    return items
 
 
 def examples() -> dict[str, Path]:
@@ -227,13 +302,18 @@ def parse_spec(text: str, where: str = "spec", base_dir: Path | None = None, des
         if table in data and not isinstance(data[table], dict):
             raise InputError(f"{where}: {table} must be a table ([{table}])")
 
-    # stimulus
+    # stimulus, or a closed-loop controller
     has_inline, has_file = "stimulus" in data, "stimulus_file" in data
-    if has_inline == has_file:
-        raise InputError(f"{where}: give exactly one of stimulus (inline pulses) or stimulus_file")
+    controller, load = _closed_loop_inputs(data, where, base_dir)
+    if controller is not None and (has_inline or has_file):
+        raise InputError(f"{where}: give a stimulus or a controller, not both (a controller makes its own stimulus from the state)")
+    if controller is None and has_inline == has_file:
+        raise InputError(f"{where}: give exactly one of stimulus (inline pulses), stimulus_file or controller")
     template = stimulus = None
     fields: dict[str, str] = {}
-    if has_inline:
+    if controller is not None:
+        pass
+    elif has_inline:
         template = data["stimulus"]
         if not isinstance(template, str):
             raise InputError(f"{where}: stimulus must be a string like 'i2=20@0-5;i1i3=20@{{onset_s}}-8.5'")
@@ -258,6 +338,11 @@ def parse_spec(text: str, where: str = "spec", base_dir: Path | None = None, des
     form = data.get("form", "quasi-static")
     if form not in FORMS:
         raise InputError(f"{where}: form must be one of {', '.join(FORMS)}, got {form!r}")
+    if controller is not None:
+        if duration is None:
+            raise InputError(f"{where}: a closed-loop sweep needs duration_s (a controller runs until stopped)")
+        if form != "quasi-static":
+            raise InputError(f"{where}: a closed-loop controller runs the quasi-static form only; remove form = {form!r}")
 
     # [set]: fixed parameter changes applied to every member
     fixed: dict[str, float] = {}
@@ -271,9 +356,20 @@ def parse_spec(text: str, where: str = "spec", base_dir: Path | None = None, des
     if not raw:
         raise InputError(f"{where}: [factors] is empty: give at least one parameter or stimulus placeholder")
     factors = []
-    for name, value in raw.items():
+    for name, value in _factor_items(raw):
         key = f"{where}: [factors] {name}"
-        if name in fields:
+        if name.startswith(THRESHOLD_PREFIX):
+            if controller is None:
+                raise InputError(f"{key}: a controller threshold needs controller = NAME (e.g. 'reduced-swallow') at the top of the spec")
+            comparator = name[len(THRESHOLD_PREFIX):]
+            names = [c.name for c in controller.comparators]
+            if comparator not in names:
+                raise InputError(f"{key}: controller {controller.name} has no comparator {comparator!r} (thresholds: "
+                                 f"{', '.join(THRESHOLD_PREFIX + c for c in names)})")
+            from ..control.spec import SIGNALS
+
+            kind, unit = "threshold", SIGNALS[controller.comparator(comparator).signal][1]
+        elif name in fields:
             kind, unit = "placeholder", fields[name]
         elif name in SPECS:
             kind, unit = "parameter", SPECS[name].unit
@@ -283,6 +379,8 @@ def parse_spec(text: str, where: str = "spec", base_dir: Path | None = None, des
             hint = _unknown(name)
             if template is not None:
                 hint += f"; the stimulus's placeholders are {', '.join(fields) or 'none'}"
+            if controller is not None:
+                hint += f"; the controller's thresholds are {', '.join(THRESHOLD_PREFIX + c.name for c in controller.comparators)}"
             raise InputError(f"{key}: not a parameter or a stimulus placeholder: {hint}")
         if isinstance(value, dict):
             if set(value) != {"values"}:
@@ -306,6 +404,8 @@ def parse_spec(text: str, where: str = "spec", base_dir: Path | None = None, des
         for v in checks:
             if kind == "parameter":
                 SPECS[name].check(v, where=f"{key}: ")
+            elif kind == "threshold":
+                pass  # any finite value (checked above) is a threshold
             elif v < 0:
                 raise InputError(f"{key}: {v:g} {unit} is negative (stimulus {'frequencies' if unit == 'Hz' else 'times'} are >= 0)")
         factors.append(factor)
@@ -347,11 +447,14 @@ def parse_spec(text: str, where: str = "spec", base_dir: Path | None = None, des
     dt = _number(save.get("dt", 1e-3), f"{where}: [save] dt")
     if dt <= 0:
         raise InputError(f"{where}: [save] dt must be > 0 s, got {dt:g}")
+    if controller is not None and time_courses:
+        raise InputError(f"{where}: [save] time_courses is not available for a closed-loop sweep (summary outputs only); "
+                         "run `buccalmass simulate --controller` for one member's time courses")
 
     spec = SweepSpec(
         factors=tuple(factors), design=kind, n=n, seed=seed, form=form, stimulus_template=template,
         stimulus=stimulus, duration_s=duration, fixed=fixed, time_courses=time_courses, dt=dt,
-        where=where, source_text=text,
+        where=where, source_text=text, controller=controller, load=load,
     )
     if spec.n_members > MAX_MEMBERS:
         raise InputError(f"{where}: the design has {spec.n_members:,} members (limit {MAX_MEMBERS:,}); lower n")

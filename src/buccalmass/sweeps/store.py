@@ -32,7 +32,7 @@ import numpy as np
 
 from ..errors import InputError
 
-__all__ = ["OUTPUTS", "TIME_COURSES", "create_store", "open_existing", "done_chunks", "remove_partial_files", "MAKER_KEYS"]
+__all__ = ["OUTPUTS", "CLOSED_LOOP_OUTPUTS", "END_EQUILIBRIUM", "TIME_COURSES", "create_store", "open_existing", "done_chunks", "remove_partial_files", "MAKER_KEYS"]
 
 def _outputs() -> dict[str, tuple[str, Any, str, str]]:
     """The summary variables of the one output schema (:mod:`buccalmass.schema`), with the
@@ -49,8 +49,32 @@ def _outputs() -> dict[str, tuple[str, Any, str, str]]:
     return out
 
 
-#: Summary outputs per member: name -> (dtype, fill value, units, long name).
-OUTPUTS: dict[str, tuple[str, Any, str, str]] = _outputs()
+#: The equilibrium each open-loop member's run ends in, classified per chunk on the worker
+#: (:func:`buccalmass.analysis.behaviours.end_attractors`, the Fig 6 report's definition):
+#: name -> (dtype, fill value, units, long name).
+END_EQUILIBRIUM: dict[str, tuple[str, Any, str, str]] = {
+    "end_equilibrium_bml": ("float64", np.nan, "BML", "where the run's final state settles with its final activations held "
+                            "(200 s at constant activation: the equilibrium the run ends in); NaN for a failed member"),
+    "end_attractor": ("str", "", "1", "side of that equilibrium: 'protracted' (anterior of the I1/I3 ring plane, X > 0) "
+                      "or 'retracted'; '' for a failed member"),
+}
+
+#: Summary outputs per member of an open-loop sweep: name -> (dtype, fill value, units, long name).
+OUTPUTS: dict[str, tuple[str, Any, str, str]] = {**_outputs(), **END_EQUILIBRIUM}
+
+#: Summary outputs per member of a closed-loop sweep (a controller, :mod:`buccalmass.control`):
+#: name -> (dtype, fill value, units, long name).
+CLOSED_LOOP_OUTPUTS: dict[str, tuple[str, Any, str, str]] = {
+    "status": ("str", "", "1", "outcome of the closed-loop run: ok, stalled, chattering or a solver failure"),
+    "message": ("str", "", "1", "readable reason of the outcome"),
+    "peak_protraction_bml": ("float64", np.nan, "BML", "largest displacement from rest over the output samples"),
+    "n_events": ("int64", -1, "1", "neuron changes in the event log; -1 where not run"),
+    "n_cycles": ("int64", -1, "1", "complete cycles (one onset of the controller's I2 drive to the next, control/cycles.py); -1 where not run"),
+    "cycle_period_s": ("float64", np.nan, "s", "period of the last complete cycle (NaN: fewer than one complete cycle)"),
+    "mean_cycle_period_s": ("float64", np.nan, "s", "mean period of the complete cycles (NaN: none)"),
+    "steps": ("int64", -1, "1", "integration steps (accepted and rejected); -1 where not run"),
+    "rhs_evaluations": ("int64", -1, "1", "right-hand-side evaluations; -1 where not run"),
+}
 
 
 def _time_courses() -> dict[str, tuple[str, str]]:
@@ -64,7 +88,7 @@ def _time_courses() -> dict[str, tuple[str, str]]:
 TIME_COURSES: dict[str, tuple[str, str]] = _time_courses()
 #: Attributes that say how a store was made; a rerun must match every one to resume.
 MAKER_KEYS = ("spec", "buccalmass_version", "parameters", "chunk_size", "layout_version")
-LAYOUT_VERSION = 2
+LAYOUT_VERSION = 3  # 3: end_equilibrium_bml, end_attractor, final_* (and closed-loop stores)
 
 
 def _open_group(path: Path, mode: str = "r"):
@@ -80,11 +104,13 @@ def create_store(
     attrs: Mapping[str, Any],
     chunk_size: int,
     times: np.ndarray | None = None,
+    outputs: Mapping[str, tuple[str, Any, str, str]] | None = None,
 ) -> None:
     """Write the skeleton of a store at ``path`` atomically (a temporary folder renamed into place).
 
     ``factors``: the members' inputs ``{name: (n,)}``; ``attrs``: the store's attributes
-    (must include :data:`MAKER_KEYS`); ``times``: the time-course samples [s] or None.
+    (must include :data:`MAKER_KEYS`); ``times``: the time-course samples [s] or None;
+    ``outputs``: the summary outputs (default :data:`OUTPUTS`; :data:`CLOSED_LOOP_OUTPUTS`).
     An existing store at ``path`` is replaced only after the new skeleton is complete.
     """
     import dask.array as da
@@ -98,7 +124,7 @@ def create_store(
     for name, values in factors.items():
         variables[name] = ("member", np.asarray(values, dtype=float), dict(factor_attrs[name]))
         encoding[name] = {"chunks": (chunk_size,)}
-    for name, (dtype, fill, units, long_name) in OUTPUTS.items():
+    for name, (dtype, fill, units, long_name) in (OUTPUTS if outputs is None else outputs).items():
         if dtype == "str":
             # numpy, not dask: xarray would compute an object-dtype dask array to learn its type, on
             # whatever scheduler is the default (the sweep's cluster, still starting); the chunks of

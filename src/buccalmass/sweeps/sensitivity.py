@@ -31,7 +31,10 @@ __all__ = ["METHODS", "OUTPUTS", "sample", "problem", "analyze", "check_for_sens
 
 METHODS = ("sobol", "morris")
 #: The summary outputs analysed [their units in the store].
-OUTPUTS = ("peak_protraction_bml", "peak_time_s", "i1i3_protraction_impulse_ns", "i1i3_active_impulse_ns", "i1i3_active_time_s")
+OUTPUTS = ("peak_protraction_bml", "peak_time_s", "i1i3_protraction_impulse_ns", "i1i3_active_impulse_ns", "i1i3_active_time_s",
+           "end_equilibrium_bml")
+#: The summary outputs analysed for a closed-loop spec (controller thresholds as factors).
+CLOSED_LOOP_OUTPUTS = ("peak_protraction_bml", "cycle_period_s", "mean_cycle_period_s")
 CONF_LEVEL = 0.95
 RESAMPLES = 1000
 MORRIS_LEVELS = 4
@@ -103,7 +106,7 @@ def analyze(spec: SweepSpec, ds) -> dict[str, Any]:
     full: dict[str, Any] = {}
     half: dict[str, Any] = {}
     skipped: dict[str, str] = {}
-    for out in OUTPUTS:
+    for out in CLOSED_LOOP_OUTPUTS if spec.closed_loop else OUTPUTS:
         y = np.asarray(ds[out].values, dtype=float)
         bad = int((~np.isfinite(y)).sum())
         if bad:

@@ -6,8 +6,11 @@ sides are measured in this run, on this machine, on the same members: a Latin hy
 I2's strength F_oI2 in [0.18, 0.30] N, the hinge's A_2 in [19.2, 28.8] N/m and I1/I3's onset
 in [1, 5] s, 8.5-s bites (I2 20 Hz 0-5 s, I1/I3 20 Hz from the onset to 8.5 s), summary only.
 
-* ``inprocess_members_per_s``: ``solve_members`` (``buccalmass.solve.simulate``, quasi-static, all cores' numba threads)
-  on the prebuilt members, in this process, after a warm-up; the reference;
+* ``inprocess_members_per_s``: ``solve_members`` (``buccalmass.solve.simulate``, quasi-static, all cores' numba threads,
+  and the end-equilibrium classification every sweep member gets) on the prebuilt members, in this
+  process, after a warm-up; the reference: the same work the sweep does;
+* ``inprocess_engine_only_members_per_s``: ``simulate`` alone on the same members (no
+  end-equilibrium classification), and ``ratio_vs_engine_only`` the sweep against it;
 * ``sweep_members_per_s``: members / wall time of the whole command
   (``python -m buccalmass sweep SPEC --out STORE.zarr``) as a user runs it: interpreter start,
   imports, design, store skeleton, LocalCluster start (one single-threaded worker process
@@ -67,8 +70,15 @@ def in_process(spec_path: Path, members: int) -> dict:
     out = solve_members(stimuli, params, job.duration, job.dt, job.form, False)
     solve_s = time.perf_counter() - t
     assert (out["status"] == "ok").all()
+    # the engine alone, without the end-equilibrium classification the sweep also does
+    from buccalmass.solve import SaveAt, simulate
+
+    t = time.perf_counter()
+    simulate(stimuli, params, form=job.form, save=SaveAt(dt=job.dt, summary_only=True), duration=job.duration, on_failure="status")
+    engine_s = time.perf_counter() - t
     return {"inprocess_members_per_s": members / solve_s, "inprocess_solve_s": solve_s, "build_members_s": build_s,
-            "inprocess_with_build_members_per_s": members / (solve_s + build_s)}
+            "inprocess_with_build_members_per_s": members / (solve_s + build_s),
+            "inprocess_engine_only_members_per_s": members / engine_s, "inprocess_engine_only_s": engine_s}
 
 
 def task_cost(spec_path: Path, sizes: list[int]) -> list[dict]:
@@ -149,6 +159,7 @@ def main() -> None:
             run["ratio"] = run["sweep_members_per_s"] / result["inprocess_members_per_s"]
             run["ratio_run"] = run["sweep_run_members_per_s"] / result["inprocess_members_per_s"]
             run["ratio_tasks"] = run["tasks_members_per_s"] / result["inprocess_members_per_s"]
+            run["ratio_vs_engine_only"] = run["sweep_members_per_s"] / result["inprocess_engine_only_members_per_s"]
             runs.append(run)
         result.update(runs[0] if len(runs) == 1 else {"by_chunk_size": runs})
         result["load_average_1min_after"] = os.getloadavg()[0]

@@ -74,6 +74,27 @@ def children(pid: int) -> list[int]:
     return [int(x) for x in out.split()]
 
 
+def worker_processes(pid: int) -> list[int]:
+    """The local cluster's worker processes under the command ``pid``: started by spawn (their
+    own interpreter, ``spawn_main``) or forked from the fork server (children of the
+    ``multiprocessing.forkserver`` process, sweeps.run.MULTIPROCESSING_METHOD)."""
+    out = []
+    for k in children(pid):
+        line = cmdline(k)
+        if "spawn_main" in line:
+            out.append(k)
+        elif "forkserver" in line:
+            out.extend(children(k))
+    return out
+
+
+def alive(pid: int) -> bool:
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().split(")")[-1].split()[0] != "Z"
+    except OSError:
+        return False
+
+
 def cmdline(pid: int) -> str:
     try:
         return Path(f"/proc/{pid}/cmdline").read_bytes().replace(b"\0", b" ").decode()
@@ -165,7 +186,7 @@ def test_a_worker_killed_mid_run_loses_and_doubles_nothing(spec_file, reference,
         deadline = time.time() + 240
         while n_done(out) < 1 and proc.poll() is None and time.time() < deadline:
             time.sleep(0.005)
-        workers = [k for k in children(proc.pid) if "spawn_main" in cmdline(k)]
+        workers = worker_processes(proc.pid)
         assert workers, "no worker processes found"
         killed = workers[0]
         os.kill(killed, signal.SIGKILL)
@@ -285,14 +306,18 @@ def test_sigterm_exits_143_and_the_rerun_finishes(spec_file, reference, tmp_path
         deadline = time.time() + 240
         while n_done(out) < 1 and proc.poll() is None and time.time() < deadline:
             time.sleep(0.005)
-        kids = children(proc.pid)
+        kids = worker_processes(proc.pid)
+        assert kids, "no worker processes found"
         proc.send_signal(signal.SIGTERM)
         proc.wait(120)
     finally:
         if proc.poll() is None:
             proc.kill()
     assert proc.returncode == 143
-    assert not [k for k in kids if "spawn_main" in cmdline(k)]  # the cluster was shut down
+    deadline = time.time() + 30
+    while any(alive(k) for k in kids) and time.time() < deadline:
+        time.sleep(0.05)
+    assert not any(alive(k) for k in kids)  # the cluster was shut down
     r = run(sweep_cmd(spec_file, out))
     assert r.returncode == 0, r.stderr
     assert_same_store(out, reference)

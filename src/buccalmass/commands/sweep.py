@@ -30,13 +30,27 @@ def sweep(
     chunk_size: Optional[int] = typer.Option(None, "--chunk-size", help="Members per task (default: chosen from the sweep's size)."),
 ) -> None:
     """Run a sweep over parameters and stimulus placeholders on Dask; results in a Zarr store."""
-    from ..sweeps.run import plan_sweep, run_sweep
+    import contextlib
+    import time
+
+    from ..sweeps.run import ClusterClient, check_out, plan_sweep, run_sweep
     from ..sweeps.spec import load_spec
 
+    t0 = time.perf_counter()
     check_cluster_options(scheduler, workers)
+    check_out(out)
     spec = load_spec(spec_file)
-    plan = plan_sweep(spec, out, overwrite=overwrite, chunk_size=chunk_size)
-    result = run_sweep(plan, scheduler=scheduler, workers=workers, echo=typer.echo)
+    # a new store on the local cluster: start the workers now, so they load the engine while
+    # this process builds and checks the design (a bad member still exits 2 with nothing
+    # written; the workers are closed).  A store that exists may be complete: no cluster yet.
+    early = ClusterClient(None, workers) if scheduler is None and not Path(out).exists() else None
+    with early if early is not None else contextlib.nullcontext():
+        if early is not None:
+            early.connect_in_background()
+        plan = plan_sweep(spec, out, overwrite=overwrite, chunk_size=chunk_size)
+        result = run_sweep(plan, scheduler=scheduler, workers=workers, echo=typer.echo, cluster=early, t0=t0)
+    if early is not None:
+        result["seconds"] = time.perf_counter() - t0  # with the cluster's shutdown, as without an early start
     if result["computed"]:
         rate = result["computed"] / result["seconds"]
         typer.echo(

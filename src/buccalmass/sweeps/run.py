@@ -319,11 +319,17 @@ class SweepPlan:
     existing: Mapping[str, Any] | None
 
 
-def plan_sweep(spec: SweepSpec, out: Path, overwrite: bool = False, chunk_size: int | None = None) -> SweepPlan:
-    """Check everything and build the design; raises InputError (nothing written) on any problem."""
+def check_out(out) -> Path:
+    """``--out`` as a Path; InputError unless it names a Zarr folder (``*.zarr``)."""
     out = Path(out)
     if out.suffix != ".zarr":
         raise InputError(f"--out {out}: a sweep store is a Zarr folder; name it *.zarr")
+    return out
+
+
+def plan_sweep(spec: SweepSpec, out: Path, overwrite: bool = False, chunk_size: int | None = None) -> SweepPlan:
+    """Check everything and build the design; raises InputError (nothing written) on any problem."""
+    out = check_out(out)
     from .members import check_design
 
     table = design_table(spec)
@@ -362,12 +368,31 @@ def plan_sweep(spec: SweepSpec, out: Path, overwrite: bool = False, chunk_size: 
     return SweepPlan(spec, out, job, attrs, table, times, -(-spec.n_members // chunk_size), None if overwrite else existing)
 
 
+#: How the local cluster starts its worker processes (``distributed.worker.multiprocessing-method``):
+#: "forkserver" forks every worker from one server process that has imported Dask and the engine
+#: once (:data:`FORKSERVER_PRELOAD`), instead of starting a fresh interpreter per worker
+#: ("spawn", Dask's default).  Measured on the 2-core machine (docs/sweeps.md, "Throughput"): the
+#: same time to "ready", and closing the cluster 0.05 s instead of 0.6-1.2 s.
+MULTIPROCESSING_METHOD = "forkserver"
+#: Modules the fork server imports before forking workers.  Not numba (nor buccalmass, which
+#: imports it): numba reads NUMBA_NUM_THREADS when it is imported, and the workers' value (1)
+#: is set by the nanny only after the fork; numba and the compiled code are loaded in each
+#: worker (:mod:`.worker`).
+FORKSERVER_PRELOAD = ("distributed", "numpy", "pandas", "xarray", "zarr", "scipy")
+
+
 def local_cluster(workers: int | None):
     """A LocalCluster: ``workers`` single-threaded processes (default: one per core), numba on one thread each."""
+    import dask
     from dask.distributed import LocalCluster
+    from distributed.utils import get_mp_context
 
     n = workers or len(os.sched_getaffinity(0))
     env = {"NUMBA_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}
+    dask.config.set({"distributed.worker.multiprocessing-method": MULTIPROCESSING_METHOD})
+    ctx = get_mp_context()  # Dask's context (it sets its own fork-server preload once) ...
+    if MULTIPROCESSING_METHOD == "forkserver":
+        ctx.set_forkserver_preload(list(FORKSERVER_PRELOAD))  # ... and ours, before the server starts
     return LocalCluster(
         n_workers=n, threads_per_worker=1, processes=True, dashboard_address="127.0.0.1:0",
         env=env, silence_logs=50, preload=["buccalmass.sweeps.worker"],
@@ -381,9 +406,16 @@ def run_sweep(
     workers: int | None = None,
     echo: Callable[[str], None] = print,
     progress: bool = True,
+    cluster: "ClusterClient | None" = None,
+    t0: float | None = None,
 ) -> dict[str, Any]:
-    """Run the chunks of ``plan`` that are not done yet; returns a summary ``{members, computed, seconds, ...}``."""
-    t0 = time.perf_counter()
+    """Run the chunks of ``plan`` that are not done yet; returns a summary ``{members, computed, seconds, ...}``.
+
+    ``cluster``: a local :class:`ClusterClient` already starting (:meth:`ClusterClient.connect_in_background`,
+    so that the workers start while the client builds the design); the caller closes it.
+    ``t0``: the ``time.perf_counter()`` the times reported are counted from (default: now).
+    """
+    t0 = time.perf_counter() if t0 is None else t0
     out = plan.out
     n = plan.spec.n_members
     if plan.existing is not None:
@@ -394,14 +426,17 @@ def run_sweep(
             return {"members": n, "computed": 0, "chunks": plan.n_chunks, "seconds": time.perf_counter() - t0}
     from dask.distributed import as_completed
 
-    with ClusterClient(scheduler, workers) as cluster:
+    import contextlib
+
+    with contextlib.nullcontext(cluster) if cluster is not None else ClusterClient(scheduler, workers) as cluster:
         if scheduler:  # a bad address is bad input: find out before writing anything
             client = cluster.connect()
             if plan.existing is None:
                 st.create_store(out, plan.table, _factor_attrs(plan.spec), plan.attrs, plan.job.chunk_size, plan.times, _outputs(plan.spec))
         else:
             # the cluster starts (workers load the engine) while the client writes the skeleton
-            cluster.connect_in_background()
+            if cluster._future is None:
+                cluster.connect_in_background()
             if plan.existing is None:
                 st.create_store(out, plan.table, _factor_attrs(plan.spec), plan.attrs, plan.job.chunk_size, plan.times, _outputs(plan.spec))
             client = cluster.wait()

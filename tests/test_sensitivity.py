@@ -43,7 +43,8 @@ def run_sensitivity(tmp_path, method, n):
 def test_sobol_finds_the_factor_that_cannot_matter(tmp_path):
     out, stdout = run_sensitivity(tmp_path, "sobol", 32)  # 32 x (3 + 2) = 160 runs
     indices = json.loads((out / "indices.json").read_text())
-    assert set(indices) == {"peak_protraction_bml", "peak_time_s", "i1i3_protraction_impulse_ns"}
+    # the I1/I3 active outputs are 0 for every run (skipped: constant); the end equilibrium varies with I2 (issue 10)
+    assert set(indices) == {"peak_protraction_bml", "peak_time_s", "i1i3_protraction_impulse_ns", "end_equilibrium_bml"}
     for output, table in indices.items():
         null = table["i1i3_activation_b"]
         assert set(null) == {"S1", "S1_conf", "ST", "ST_conf"}
@@ -53,7 +54,7 @@ def test_sobol_finds_the_factor_that_cannot_matter(tmp_path):
     assert peak["ST"] - peak["ST_conf"] > 0.5  # I2's strength dominates the peak (paper Fig 4: protraction is I2's)
     csv = (out / "indices.csv").read_text().splitlines()
     assert csv[0].startswith("output,factor,n,S1,S1_conf,ST,ST_conf,") and "ST_half" in csv[0]
-    assert len(csv) == 1 + 3 * 3
+    assert len(csv) == 1 + 4 * 3
     assert (out / "sensitivity.png").stat().st_size > 10_000
     assert "convergence:" in stdout and "N/2=16" in stdout
     # same command again: the samples are done, the indices the same

@@ -100,3 +100,26 @@ def test_a_load_and_a_quoted_threshold_key_are_read(tmp_path):
 def test_shipped_x_on_example():
     spec = load_spec("sweep-x-on")
     assert spec.closed_loop and spec.controller.name == "reduced-swallow" and spec.n_members == 41
+
+
+@pytest.mark.slow
+def test_a_closed_loop_sweep_through_the_command_is_the_in_process_store(tmp_path):
+    # real processes: the command on a local Dask cluster vs the same tasks run in this process
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    text = X_ON + 'n = 3\n[factors]\ncontroller.x_on = [0.12, 0.3]\ni2_max_force = { values = [0.24, 0.27] }\n'
+    spec_file = tmp_path / "loop.toml"
+    spec_file.write_text(text)
+    src = str(Path(__file__).resolve().parents[1] / "src")
+    env = dict(os.environ, PYTHONPATH=src + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    out = tmp_path / "cli.zarr"
+    r = subprocess.run([sys.executable, "-m", "buccalmass", "sweep", str(spec_file), "--out", str(out), "--workers", "2"],
+                       env=env, capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    run_in_process(load_spec(spec_file), tmp_path / "here.zarr", chunk_size=None)
+    files = lambda store: {str(p.relative_to(store)): p.read_bytes() for p in sorted(store.rglob("*")) if p.is_file()}
+    a, b = files(out), files(tmp_path / "here.zarr")
+    assert sorted(a) == sorted(b) and all(a[k] == b[k] for k in a)

@@ -107,11 +107,13 @@ class SweepJob:
 
 
 #: Relative tolerance [-] of the continuation that finds the equilibrium a member ends in
-#: (:func:`buccalmass.analysis.behaviours.end_attractors`; the Fig 6 report uses 1e-8).  1e-6 is
-#: the sweep's own integration tolerance; measured at 1,024 members on one core it costs 0.34 s
-#: against 0.64 s at 1e-8 (the members' own runs: 0.77 s), and the settled positions agree to
-#: 1e-5 BML (tests/test_sweep_equilibrium.py).
-END_EQUILIBRIUM_RTOL = 1e-6
+#: (:func:`buccalmass.analysis.behaviours.end_attractors`; the Fig 6 report uses 1e-8).
+#: Measured on the first 2,048 members of benchmarks/sweep.py's design (2 threads, 03:35 UTC):
+#: the settled positions differ from those at 1e-8 by at most 5.0e-5 BML at 1e-5 (4.7e-4 at
+#: 1e-4, 5.1e-6 at 1e-6), no label changes, and the continuation takes 48 steps per member
+#: (66 at 1e-6; the members' own runs 57).  5e-5 BML is below the error of the run's own end
+#: state at the sweep's rtol 1e-6 (relative peak error up to 3.8e-4, docs/performance.md).
+END_EQUILIBRIUM_RTOL = 1e-5
 
 
 def solve_members(stimuli, params, duration: float, dt: float, form: str, time_courses: bool) -> dict[str, np.ndarray]:

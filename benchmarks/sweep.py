@@ -21,7 +21,9 @@ in [1, 5] s, 8.5-s bites (I2 20 Hz 0-5 s, I1/I3 20 Hz from the onset to 8.5 s), 
   ready with the engine loaded, the tasks, closing the cluster); ``tasks_members_per_s``: members
   over ``tasks_s`` (the steady state);
 * ``ratio`` = sweep / in-process (the issue asks >= 0.7 on 2 cores), ``ratio_run`` and
-  ``ratio_tasks`` likewise.
+  ``ratio_tasks`` likewise; the in-process side is measured before and after the sweep
+  (``inprocess_after_members_per_s``) and the ratios use the mean of the two, since the load of
+  a shared machine changes during a run.
 
 The CPU may be shared with other work: every number is one measurement, noisy in that case.
 """
@@ -156,11 +158,19 @@ def main() -> None:
             store = tmp / f"bench-{size}.zarr"
             run = sweep(spec, store, args.members, size)
             shutil.rmtree(store, ignore_errors=True)
-            run["ratio"] = run["sweep_members_per_s"] / result["inprocess_members_per_s"]
-            run["ratio_run"] = run["sweep_run_members_per_s"] / result["inprocess_members_per_s"]
-            run["ratio_tasks"] = run["tasks_members_per_s"] / result["inprocess_members_per_s"]
-            run["ratio_vs_engine_only"] = run["sweep_members_per_s"] / result["inprocess_engine_only_members_per_s"]
             runs.append(run)
+        # the reference again after the sweeps: on a shared machine the load changes during a run;
+        # the ratios use the mean of the two in-process rates (both printed)
+        after = in_process(spec, args.members)
+        result["inprocess_after_members_per_s"] = after["inprocess_members_per_s"]
+        result["inprocess_engine_only_after_members_per_s"] = after["inprocess_engine_only_members_per_s"]
+        ref = 0.5 * (result["inprocess_members_per_s"] + after["inprocess_members_per_s"])
+        ref_engine = 0.5 * (result["inprocess_engine_only_members_per_s"] + after["inprocess_engine_only_members_per_s"])
+        for run in runs:
+            run["ratio"] = run["sweep_members_per_s"] / ref
+            run["ratio_run"] = run["sweep_run_members_per_s"] / ref
+            run["ratio_tasks"] = run["tasks_members_per_s"] / ref
+            run["ratio_vs_engine_only"] = run["sweep_members_per_s"] / ref_engine
         result.update(runs[0] if len(runs) == 1 else {"by_chunk_size": runs})
         result["load_average_1min_after"] = os.getloadavg()[0]
         print(json.dumps({k: (round(v, 3) if isinstance(v, float) else v) for k, v in result.items()}, indent=2))

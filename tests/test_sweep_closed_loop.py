@@ -97,6 +97,15 @@ def test_a_load_and_a_quoted_threshold_key_are_read(tmp_path):
     assert '"load":{"after_break"' in spec.canonical_json()  # the load's every field is in the store's spec
 
 
+def test_the_store_spec_keeps_the_neurons_evaluation_order():
+    from dataclasses import replace
+
+    spec = load_spec("sweep-x-on")
+    ctl = spec.controller
+    swapped = replace(ctl, neurons=dict(reversed(list(ctl.neurons.items()))))
+    assert replace(spec, controller=swapped).canonical_json() != spec.canonical_json()
+
+
 def test_shipped_x_on_example():
     spec = load_spec("sweep-x-on")
     assert spec.closed_loop and spec.controller.name == "reduced-swallow" and spec.n_members == 41

@@ -186,8 +186,8 @@ def _plain(obj) -> Any:
         return None
     if dataclasses.is_dataclass(obj):
         return {f.name: _plain(getattr(obj, f.name)) for f in dataclasses.fields(obj)}
-    if isinstance(obj, Mapping):
-        return {str(k): _plain(v) for k, v in obj.items()}
+    if isinstance(obj, Mapping):  # as [key, value] pairs: the order of neurons is their evaluation order
+        return [[str(k), _plain(v)] for k, v in obj.items()]
     if isinstance(obj, (list, tuple)):
         return [_plain(v) for v in obj]
     if isinstance(obj, float) and not math.isfinite(obj):

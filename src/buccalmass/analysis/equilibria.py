@@ -61,7 +61,7 @@ import numpy as np
 from numba import njit
 from scipy.optimize import brentq
 
-from ..dynamics import S_FM, S_X, held_state, net_force, quasi_static_velocity
+from ..dynamics import S_A_I1I3, S_A_I2, S_FM, S_X, net_force, quasi_static_velocity
 from ..errors import InputError, SolverError
 from ..forces import axial_forces
 from ..hinge import maxwell_damping, maxwell_stiffness
@@ -443,8 +443,53 @@ def find_equilibria(act_i2: float, act_i1i3: float, params=None, *, x_range_bml=
 # --------------------------------------------------------------------------------------
 
 
+def _held_solution(x0_bml, act_i2, act_i1i3, maxwell_force, params, duration: float, t_out, rtol: float, on_failure: str):
+    """The compiled batch behind :func:`held_runs` and :func:`settle_many`: (raw solution,
+    members skipped for a non-finite start, member BML [m], member rest position [m])."""
+    from ..params import record_array
+    from ..solvers import DormandPrince, Problem, Tolerances
+
+    if on_failure not in ("raise", "status"):
+        raise InputError(f"on_failure must be 'raise' or 'status', got {on_failure!r}")
+    x0, a2, a13, fm = np.broadcast_arrays(*(np.atleast_1d(np.asarray(v, dtype=float)) for v in (x0_bml, act_i2, act_i1i3, maxwell_force)))
+    n = x0.size
+    skip = ~(np.isfinite(x0) & np.isfinite(a2) & np.isfinite(a13) & np.isfinite(fm))
+    if skip.any() and on_failure == "raise":
+        raise InputError(f"constant-activation run {int(np.flatnonzero(skip)[0])} of {n} has a non-finite start")
+    x0, a2, a13, fm = (np.where(skip, 0.0, v) for v in (x0, a2, a13, fm))
+    for a, what in ((a2, "I2 activation"), (a13, "I1/I3 activation")):
+        for v in np.unique(a):
+            _check_activation(float(v), what)
+    if params is None or isinstance(params, Parameters):
+        P = record_array([params or Parameters.default()])
+    elif isinstance(params, np.record):
+        P = np.asarray(params).reshape(1).view(np.recarray)
+    elif isinstance(params, (list, tuple)) and len(params) == n and all(isinstance(q, Parameters) for q in params):
+        P = record_array(list(params))
+    else:
+        raise InputError(f"constant-activation runs need a Parameters object, None for the defaults, or {n} of them (one per member)")
+    if P.size == 1:
+        P = np.repeat(P, n).view(np.recarray)
+    bml, rest = P.buccal_mass_length.copy(), P.rest_position.copy()
+    y0 = np.zeros((n, 5))
+    y0[:, S_X] = rest + x0 * bml  # at rest (F_M given), activations held: dynamics.held_state, vectorised
+    y0[:, S_A_I2] = a2 + P.activation_offset
+    y0[:, S_A_I1I3] = a13 + P.activation_offset
+    y0[:, S_FM] = fm
+    P.activation_time_constant[:] = np.inf  # frozen activations: eq 6b with an infinite time constant
+    edges = np.array([0.0, float(duration)])
+    time = edges if t_out is None else np.asarray(t_out, dtype=float)
+    problem = Problem("quasi-static", P, np.ascontiguousarray(y0), np.tile(edges, (n, 1)), np.zeros((n, 1)), np.zeros((n, 1)),
+                      np.ones(n, dtype=np.int64), time, float(duration), Tolerances(rtol, rtol), summary_only=t_out is None)
+    raw = DormandPrince(max_steps=1_000_000).solve(problem)
+    bad = np.flatnonzero((raw.status != "ok") & ~skip)
+    if bad.size and on_failure == "raise":
+        raise SolverError(f"constant-activation run {int(bad[0])} of {n} from {x0[bad[0]]:g} BML failed: {raw.message[bad[0]]}")
+    return raw, skip | (raw.status != "ok"), bml, rest
+
+
 def held_runs(x0_bml, act_i2, act_i1i3, maxwell_force=0.0, params=None, *, duration: float = 200.0,
-              t_out=None, rtol: float = 1e-8) -> np.ndarray:
+              t_out, rtol: float = 1e-8) -> np.ndarray:
     """Quasi-static runs at constant activation, in one compiled batch: states [SI] at ``t_out``.
 
     Member i starts at rest at ``x0_bml[i]`` [BML] with Maxwell force ``maxwell_force[i]``
@@ -453,35 +498,17 @@ def held_runs(x0_bml, act_i2, act_i1i3, maxwell_force=0.0, params=None, *, durat
     Dormand-Prince solver (:class:`~buccalmass.solvers.DormandPrince`) integrates the
     model's one quasi-static right-hand side with the activations frozen: eq 6b's time
     constant is set to infinity in the members' parameter records, so da/dt = 0 exactly
-    and Act stays at its held value.  ``t_out``: ascending output times [s] starting at 0
-    (default ``[0, duration]``).  Returns an array (member, time, state) in the order of
-    :mod:`buccalmass.dynamics` (X [m], V [m/s], a_I2, a_I1I3 [-], F_M [N]).
+    and Act stays at its held value.  ``params``: one Parameters (or record) for every
+    member, None for the defaults, or one Parameters per member.  ``t_out``: ascending
+    output times [s] starting at 0.  Returns an array (member, time, state) in the order
+    of :mod:`buccalmass.dynamics` (X [m], V [m/s], a_I2, a_I1I3 [-], F_M [N]).
 
     Raises
     ------
     SolverError
         If a member fails (naming it).
     """
-    from ..solvers import DormandPrince, Problem, Tolerances
-
-    x0, a2, a13, fm = np.broadcast_arrays(*(np.atleast_1d(np.asarray(v, dtype=float)) for v in (x0_bml, act_i2, act_i1i3, maxwell_force)))
-    n = x0.size
-    for a, what in ((a2, "I2 activation"), (a13, "I1/I3 activation")):
-        for v in a:
-            _check_activation(float(v), what)
-    p = _values(params)
-    P = np.repeat(np.asarray(p).reshape(1), n).view(np.recarray)  # one record per member, fields by name
-    P.activation_time_constant[:] = np.inf  # frozen activations: eq 6b with an infinite time constant
-    bml, rest = p.buccal_mass_length, p.rest_position
-    y0 = np.stack([held_state(rest + float(x) * bml, float(u), float(w), float(f), p) for x, u, w, f in zip(x0, a2, a13, fm)])
-    time = np.array([0.0, float(duration)]) if t_out is None else np.asarray(t_out, dtype=float)
-    problem = Problem("quasi-static", P, np.ascontiguousarray(y0), np.tile([0.0, float(duration)], (n, 1)), np.zeros((n, 1)),
-                      np.zeros((n, 1)), np.ones(n, dtype=np.int64), time, float(duration), Tolerances(rtol, rtol))
-    raw = DormandPrince(max_steps=1_000_000).solve(problem)
-    bad = np.flatnonzero(raw.status != "ok")
-    if bad.size:
-        raise SolverError(f"constant-activation run {int(bad[0])} of {n} from {x0[bad[0]]:g} BML failed: {raw.message[bad[0]]}")
-    return raw.states
+    return _held_solution(x0_bml, act_i2, act_i1i3, maxwell_force, params, duration, t_out, rtol, "raise")[0].states
 
 
 def constant_activation_run(x0_bml: float, act_i2: float, act_i1i3: float, params=None, *, duration: float = 10.0,
@@ -528,18 +555,23 @@ def settle(x0_bml: float, act_i2: float, act_i1i3: float, params=None, *, durati
 
 
 def settle_many(x0_bml, act_i2, act_i1i3, maxwell_force=0.0, params=None, *, duration: float = 200.0,
-                rtol: float = 1e-8) -> np.ndarray:
+                rtol: float = 1e-8, on_failure: str = "raise") -> np.ndarray:
     """Long-time positions [BML] of many runs at constant activation, in one compiled batch
-    (:func:`held_runs` to ``duration`` [s]; arguments as there).
+    (the runs of :func:`held_runs` to ``duration`` [s], summary-only: the final state).
+
+    ``params``: one Parameters for every member (default: the defaults) or one per member
+    (a sweep's members).  ``on_failure="status"``: a member that fails, or whose start is
+    not finite (a failed run's NaN end state), is NaN instead of raising.
 
     Raises
     ------
     SolverError
-        If a member fails (naming it).
+        If a member fails (naming it), unless ``on_failure="status"``.
     """
-    p = _values(params)
-    states = held_runs(x0_bml, act_i2, act_i1i3, maxwell_force, p, duration=duration, rtol=rtol)
-    return (states[:, -1, S_X] - p.rest_position) / p.buccal_mass_length
+    raw, failed, bml, rest = _held_solution(x0_bml, act_i2, act_i1i3, maxwell_force, params, duration, None, rtol, on_failure)
+    out = (raw.final_state[:, S_X] - rest) / bml
+    out[failed] = np.nan
+    return out
 
 
 def basin_boundary(act_i1i3: float, params=None, *, act_i2: float = 0.0) -> float:

@@ -29,7 +29,7 @@ import numpy as np
 
 from ..errors import InputError, SolverError
 from ..signals import Interrupted
-from .spec import SweepSpec, design_table, member_stimulus
+from .spec import THRESHOLD_PREFIX, SweepSpec, design_table, member_stimulus
 from . import store as st
 
 __all__ = ["solve_members", "compute_chunk", "run_sweep", "chunk_size_for", "SweepJob", "sweep_duration", "DEFAULT_CHUNK"]
@@ -102,6 +102,18 @@ class SweepJob:
     n_members: int
     numba_threads: int = 1
     digest: str = ""  # of the store's "spec" attribute: tells a replaced store from the old one
+    controller: Any = None  # closed loop: a buccalmass.control.spec.Controller (then no stimulus)
+    load: Any = None  # closed loop: a buccalmass.control.spec.Load or None
+
+
+#: Relative tolerance [-] of the continuation that finds the equilibrium a member ends in
+#: (:func:`buccalmass.analysis.behaviours.end_attractors`; the Fig 6 report uses 1e-8).
+#: Measured on the first 2,048 members of benchmarks/sweep.py's design (2 threads, 03:35 UTC):
+#: the settled positions differ from those at 1e-8 by at most 5.0e-5 BML at 1e-5 (4.7e-4 at
+#: 1e-4, 5.1e-6 at 1e-6), no label changes, and the continuation takes 48 steps per member
+#: (66 at 1e-6; the members' own runs 57).  5e-5 BML is below the error of the run's own end
+#: state at the sweep's rtol 1e-6 (relative peak error up to 3.8e-4, docs/performance.md).
+END_EQUILIBRIUM_RTOL = 1e-5
 
 
 def solve_members(stimuli, params, duration: float, dt: float, form: str, time_courses: bool) -> dict[str, np.ndarray]:
@@ -130,13 +142,61 @@ def solve_members(stimuli, params, duration: float, dt: float, form: str, time_c
     """
     from ..solve import SaveAt, simulate
 
+    from ..analysis.behaviours import end_attractors
+
     ds = simulate(stimuli, params, form=form, save=SaveAt(dt=dt, summary_only=not time_courses), duration=duration, on_failure="status")
-    out = {name: np.asarray(ds[name].values) for name in st.OUTPUTS}
+    out = {name: np.asarray(ds[name].values) for name in st.OUTPUTS if name not in st.END_EQUILIBRIUM}
     out["status"] = out["status"].astype(object)
     out["message"] = out["message"].astype(object)
+    # the equilibrium each run ends in: its final state continued at its final activations
+    # (one compiled batch per chunk; failed members, with NaN final states, give NaN and "")
+    ok = out["status"] == "ok"
+    start = [np.where(ok, out[k], np.nan) for k in ("final_x_bml", "final_act_i2", "final_act_i1i3", "final_maxwell_force_n")]
+    out["end_equilibrium_bml"], out["end_attractor"] = end_attractors(
+        *start, list(params), rtol=END_EQUILIBRIUM_RTOL, on_failure="status")
     if time_courses:
         for name in st.TIME_COURSES:
             out[name] = np.ascontiguousarray(ds[name].values)
+    return out
+
+
+def solve_closed_loop_members(controller, load, thresholds: Mapping[str, np.ndarray], params, duration: float, dt: float) -> dict[str, np.ndarray]:
+    """Run closed-loop members through :func:`buccalmass.solve.simulate` (the one call of the
+    solver for closed-loop sweeps): ``ClosedLoop(controller, load, thresholds)``, quasi-static,
+    summary only, failures as status.
+
+    Parameters
+    ----------
+    controller, load : Controller, Load or None
+        The closed loop (:mod:`buccalmass.control.spec`).
+    thresholds : mapping
+        Comparator name -> one threshold per member [the comparator's signal unit].
+    params : list of Parameters
+        One per member (SI units).
+    duration : float
+        Length of every run [s].
+    dt : float
+        Output sample spacing [s] (the peak is taken over these samples).
+
+    Returns
+    -------
+    dict
+        ``{name: array}`` for :data:`~buccalmass.sweeps.store.CLOSED_LOOP_OUTPUTS`, member first.
+    """
+    from ..control.cycles import periods_from_events
+    from ..control.spec import ClosedLoop, compile_controller
+    from ..solve import SaveAt, simulate
+
+    loop = ClosedLoop(controller, load=load, thresholds={k: np.asarray(v, dtype=float) for k, v in thresholds.items()})
+    ds = simulate(loop, list(params), form="quasi-static", duration=duration, save=SaveAt(dt=dt, summary_only=True), on_failure="status")
+    out = {name: np.asarray(ds[name].values) for name in ("status", "message", "peak_protraction_bml", "n_events", "steps", "rhs_evaluations")}
+    out["status"] = out["status"].astype(object)
+    out["message"] = out["message"].astype(object)
+    cc = compile_controller(controller, load)
+    periods = periods_from_events(cc, ds["event_time_s"].values, ds["event_neuron"].values, ds["event_value"].values, out["n_events"], duration)
+    out["n_cycles"] = np.array([p.size for p in periods], dtype=np.int64)
+    out["cycle_period_s"] = np.array([p[-1] if p.size else np.nan for p in periods])
+    out["mean_cycle_period_s"] = np.array([p.mean() if p.size else np.nan for p in periods])
     return out
 
 
@@ -148,7 +208,9 @@ def build_members(job: SweepJob, factors: Mapping[str, np.ndarray]):
     kinds = dict(zip(job.factor_names, job.factor_kinds))
     params = build_parameters(job.base_values, {k: v for k, v in factors.items() if kinds[k] == "parameter"}, n)
     placeholders = {k: v for k, v in factors.items() if kinds[k] == "placeholder"}
-    if job.template is None:
+    if job.controller is not None:
+        stimuli = None  # the controller makes the stimulus
+    elif job.template is None:
         stimuli = job.stimulus
     elif not placeholders:
         stimuli = member_stimulus(job.template, {})
@@ -167,7 +229,11 @@ def compute_chunk(job: SweepJob, chunk: int) -> int:
     path = Path(job.store)
     factors = st.read_factors(path, job.factor_names, lo, hi, job.digest)
     stimuli, params = build_members(job, factors)
-    outputs = solve_members(stimuli, params, job.duration, job.dt, job.form, job.time_courses)
+    if job.controller is not None:
+        thresholds = {name[len(THRESHOLD_PREFIX):]: v for name, v in factors.items() if name.startswith(THRESHOLD_PREFIX)}
+        outputs = solve_closed_loop_members(job.controller, job.load, thresholds, params, job.duration, job.dt)
+    else:
+        outputs = solve_members(stimuli, params, job.duration, job.dt, job.form, job.time_courses)
     st.write_chunk(path, lo, hi, chunk, outputs, job.digest)
     return hi - lo
 
@@ -180,10 +246,19 @@ def _factor_attrs(spec: SweepSpec) -> dict[str, dict[str, str]]:
         if f.kind == "parameter":
             s = SPECS[f.name]
             out[f.name] = {"units": s.unit, "long_name": f"parameter {f.name} ({s.symbol})", "factor": "parameter"}
+        elif f.kind == "threshold":
+            c = spec.controller.comparator(f.name[len(THRESHOLD_PREFIX):])
+            out[f.name] = {"units": f.unit, "long_name": f"threshold of comparator {c.name} of controller {spec.controller.name} "
+                           f"({c.signal} {c.direction})", "factor": "threshold"}
         else:
             what = "frequency" if f.unit == "Hz" else "time"
             out[f.name] = {"units": f.unit, "long_name": f"stimulus placeholder {{{f.name}}} ({what})", "factor": "placeholder"}
     return out
+
+
+def _outputs(spec: SweepSpec):
+    """The store's summary outputs: open loop :data:`~.store.OUTPUTS`, closed loop :data:`~.store.CLOSED_LOOP_OUTPUTS`."""
+    return st.CLOSED_LOOP_OUTPUTS if spec.closed_loop else st.OUTPUTS
 
 
 def _solver_description(form: str) -> str:
@@ -212,10 +287,13 @@ def store_attrs(spec: SweepSpec, duration: float, chunk_size: int) -> dict[str, 
         "chunk_size": chunk_size,
         "layout_version": st.LAYOUT_VERSION,
         "form": spec.form,
-        "solver": _solver_description(spec.form),
+        "solver": ("buccalmass.solve.simulate(ClosedLoop(...)): the closed loop's compiled Dormand-Prince 5(4) with located events, rtol 1e-06"
+                   if spec.closed_loop else _solver_description(spec.form)),
         "duration_s": duration,
         "output_interval_s": spec.dt,
-        "stimulus": spec.stimulus_template if spec.stimulus_template is not None else "stimulus_file (breakpoints in spec)",
+        "stimulus": (f"closed loop: controller {spec.controller.name}, load {spec.load.name if spec.load else 'none'} (in spec)"
+                     if spec.closed_loop else spec.stimulus_template if spec.stimulus_template is not None
+                     else "stimulus_file (breakpoints in spec)"),
     }
 
 
@@ -243,11 +321,17 @@ class SweepPlan:
     existing: Mapping[str, Any] | None
 
 
-def plan_sweep(spec: SweepSpec, out: Path, overwrite: bool = False, chunk_size: int | None = None) -> SweepPlan:
-    """Check everything and build the design; raises InputError (nothing written) on any problem."""
+def check_out(out) -> Path:
+    """``--out`` as a Path; InputError unless it names a Zarr folder (``*.zarr``)."""
     out = Path(out)
     if out.suffix != ".zarr":
         raise InputError(f"--out {out}: a sweep store is a Zarr folder; name it *.zarr")
+    return out
+
+
+def plan_sweep(spec: SweepSpec, out: Path, overwrite: bool = False, chunk_size: int | None = None) -> SweepPlan:
+    """Check everything and build the design; raises InputError (nothing written) on any problem."""
+    out = check_out(out)
     from .members import check_design
 
     table = design_table(spec)
@@ -280,18 +364,37 @@ def plan_sweep(spec: SweepSpec, out: Path, overwrite: bool = False, chunk_size: 
         store=str(out.resolve()), factor_names=spec.factor_names, factor_kinds=tuple(f.kind for f in spec.factors),
         base_values=np.array(base.values), template=spec.stimulus_template, stimulus=spec.stimulus,
         duration=duration, dt=spec.dt, form=spec.form, time_courses=spec.time_courses,
-        chunk_size=chunk_size, n_members=spec.n_members,
+        chunk_size=chunk_size, n_members=spec.n_members, controller=spec.controller, load=spec.load,
         digest=hashlib.sha256((attrs["spec"] + str(attrs["chunk_size"]) + attrs["buccalmass_version"]).encode()).hexdigest()[:16],
     )
     return SweepPlan(spec, out, job, attrs, table, times, -(-spec.n_members // chunk_size), None if overwrite else existing)
 
 
+#: How the local cluster starts its worker processes (``distributed.worker.multiprocessing-method``):
+#: "forkserver" forks every worker from one server process that has imported Dask and the engine
+#: once (:data:`FORKSERVER_PRELOAD`), instead of starting a fresh interpreter per worker
+#: ("spawn", Dask's default).  Measured on the 2-core machine (docs/sweeps.md, "Throughput"): the
+#: same time to "ready", and closing the cluster 0.05 s instead of 0.6-1.2 s.
+MULTIPROCESSING_METHOD = "forkserver"
+#: Modules the fork server imports before forking workers.  Not numba (nor buccalmass, which
+#: imports it): numba reads NUMBA_NUM_THREADS when it is imported, and the workers' value (1)
+#: is set by the nanny only after the fork; numba and the compiled code are loaded in each
+#: worker (:mod:`.worker`).
+FORKSERVER_PRELOAD = ("distributed", "numpy", "pandas", "xarray", "zarr", "scipy")
+
+
 def local_cluster(workers: int | None):
     """A LocalCluster: ``workers`` single-threaded processes (default: one per core), numba on one thread each."""
+    import dask
     from dask.distributed import LocalCluster
+    from distributed.utils import get_mp_context
 
     n = workers or len(os.sched_getaffinity(0))
     env = {"NUMBA_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}
+    dask.config.set({"distributed.worker.multiprocessing-method": MULTIPROCESSING_METHOD})
+    ctx = get_mp_context()  # Dask's context (it sets its own fork-server preload once) ...
+    if MULTIPROCESSING_METHOD == "forkserver":
+        ctx.set_forkserver_preload(list(FORKSERVER_PRELOAD))  # ... and ours, before the server starts
     return LocalCluster(
         n_workers=n, threads_per_worker=1, processes=True, dashboard_address="127.0.0.1:0",
         env=env, silence_logs=50, preload=["buccalmass.sweeps.worker"],
@@ -305,9 +408,16 @@ def run_sweep(
     workers: int | None = None,
     echo: Callable[[str], None] = print,
     progress: bool = True,
+    cluster: "ClusterClient | None" = None,
+    t0: float | None = None,
 ) -> dict[str, Any]:
-    """Run the chunks of ``plan`` that are not done yet; returns a summary ``{members, computed, seconds, ...}``."""
-    t0 = time.perf_counter()
+    """Run the chunks of ``plan`` that are not done yet; returns a summary ``{members, computed, seconds, ...}``.
+
+    ``cluster``: a local :class:`ClusterClient` already starting (:meth:`ClusterClient.connect_in_background`,
+    so that the workers start while the client builds the design); the caller closes it.
+    ``t0``: the ``time.perf_counter()`` the times reported are counted from (default: now).
+    """
+    t0 = time.perf_counter() if t0 is None else t0
     out = plan.out
     n = plan.spec.n_members
     if plan.existing is not None:
@@ -318,16 +428,19 @@ def run_sweep(
             return {"members": n, "computed": 0, "chunks": plan.n_chunks, "seconds": time.perf_counter() - t0}
     from dask.distributed import as_completed
 
-    with ClusterClient(scheduler, workers) as cluster:
+    import contextlib
+
+    with contextlib.nullcontext(cluster) if cluster is not None else ClusterClient(scheduler, workers) as cluster:
         if scheduler:  # a bad address is bad input: find out before writing anything
             client = cluster.connect()
             if plan.existing is None:
-                st.create_store(out, plan.table, _factor_attrs(plan.spec), plan.attrs, plan.job.chunk_size, plan.times)
+                st.create_store(out, plan.table, _factor_attrs(plan.spec), plan.attrs, plan.job.chunk_size, plan.times, _outputs(plan.spec))
         else:
             # the cluster starts (workers load the engine) while the client writes the skeleton
-            cluster.connect_in_background()
+            if cluster._future is None:
+                cluster.connect_in_background()
             if plan.existing is None:
-                st.create_store(out, plan.table, _factor_attrs(plan.spec), plan.attrs, plan.job.chunk_size, plan.times)
+                st.create_store(out, plan.table, _factor_attrs(plan.spec), plan.attrs, plan.job.chunk_size, plan.times, _outputs(plan.spec))
             client = cluster.wait()
         done = st.done_chunks(out)
         todo = [int(c) for c in np.flatnonzero(~done)]

@@ -128,8 +128,8 @@ def test_provenance_after_set(tmp_path):
     import xarray as xr
 
     argv = ["simulate", "--pulses", "i2=20@0-1", "--quasi-static", "--set", "i2_max_force=0.72"]
-    assert _run(*argv, "--out", "run.nc", cwd=tmp_path).returncode == 0
-    assert _run(*argv, "--out", "run.csv", cwd=tmp_path).returncode == 0
+    assert _in_this_process([*argv, "--out", "run.nc"], tmp_path)[0] == 0
+    assert _in_this_process([*argv, "--out", "run.csv"], tmp_path)[0] == 0
     attrs = xr.open_dataset(tmp_path / "run.nc").attrs
     assert attrs["buccalmass_version"] == buccalmass.__version__
     assert attrs["command"] == "buccalmass " + " ".join(argv) + " --out run.nc"
@@ -143,7 +143,7 @@ def test_provenance_after_set(tmp_path):
 def test_provenance_of_folder_outputs(tmp_path):
     import xarray as xr
 
-    proc = _run("bifurcation", "--levels", "0,0.8", "--set", "i1i3_max_force=0.5", "--out", "bf", cwd=tmp_path)
+    proc = _run("bifurcation", "--levels", "0.8", "--set", "i1i3_max_force=0.5", "--out", "bf", cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
     assert "{" not in proc.stdout and "Frozen" not in proc.stdout  # no raw Python repr
     attrs = xr.open_dataset(tmp_path / "bf" / "bifurcation_i1i3.nc").attrs

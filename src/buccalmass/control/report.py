@@ -105,17 +105,11 @@ def closed_loop_report(duration: float = 60.0, params: Parameters | None = None)
     out["animals_loaded_lengthening_pct"] = ANIMAL_LOADED_LENGTHENING_PCT
     # sensory switch
     switches = {}
-    for start, g_after in (("boolean-swallow", 0), ("boolean-bite", 1)):
-        ctl = load_controller(start).with_inputs(G=[(0.0, 1 - g_after), (25.0, g_after)])
+    # bite <-> swallow by G, swallow <-> rejection by Lc alone; each input switched at 25 s
+    for start, name, after in (("boolean-swallow", "G", 0), ("boolean-bite", "G", 1), ("boolean-swallow", "Lc", 0), ("boolean-reject", "Lc", 1)):
+        ctl = load_controller(start).with_inputs(**{name: [(0.0, 1 - after), (25.0, after)]})
         tb = cycle_table(simulate_closed_loop(ctl, params, duration))
-        switches[f"{start} G->{g_after} at 25 s"] = [
-            {"start_s": float(r.start_s), "period_s": float(r.period_s), "peak_bml": float(r.peak_bml), "behaviour": r.behaviour}
-            for r in tb.itertuples() if r.start_s + r.period_s > 15.0
-        ][:5]
-    for start, lc_after in (("boolean-swallow", 0), ("boolean-reject", 1)):  # swallow <-> rejection by Lc alone
-        ctl = load_controller(start).with_inputs(Lc=[(0.0, 1 - lc_after), (25.0, lc_after)])
-        tb = cycle_table(simulate_closed_loop(ctl, params, duration))
-        switches[f"{start} Lc->{lc_after} at 25 s"] = [
+        switches[f"{start} {name}->{after} at 25 s"] = [
             {"start_s": float(r.start_s), "period_s": float(r.period_s), "peak_bml": float(r.peak_bml), "behaviour": r.behaviour}
             for r in tb.itertuples() if r.start_s + r.period_s > 15.0
         ][:5]

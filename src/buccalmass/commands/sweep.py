@@ -22,7 +22,7 @@ def check_cluster_options(scheduler: Optional[str], workers: Optional[int]) -> N
 
 @app.command("sweep")
 def sweep(
-    spec_file: Path = typer.Argument(..., help="Sweep spec (TOML; docs/sweeps.md), or a shipped example's name: sweep-timing, sweep-robustness."),
+    spec_file: Path = typer.Argument(..., help="Sweep spec (TOML; docs/sweeps.md), or a shipped example's name: sweep-timing, sweep-robustness, sweep-x-on (a closed-loop threshold)."),
     out: Path = typer.Option(..., "--out", help="Zarr store to write (a folder named *.zarr); resumed if it exists."),
     scheduler: Optional[str] = typer.Option(None, "--scheduler", help="Run on an existing Dask cluster: tcp://HOST:PORT."),
     workers: Optional[int] = typer.Option(None, "--workers", help="Worker processes of the local cluster (default: one per core)."),
@@ -53,7 +53,8 @@ def sweep(
         result["seconds"] = time.perf_counter() - t0  # with the cluster's shutdown, as without an early start
     if result["computed"]:
         rate = result["computed"] / result["seconds"]
+        rate = f"{rate:,.0f}" if rate >= 10 else f"{rate:.2g}"  # a short closed-loop sweep runs under 1 member/s
         typer.echo(
             f"{out}: {result['members']:,} members in {result['chunks']} chunks; computed {result['computed']:,} "
-            f"in {result['seconds']:.1f} s ({rate:,.0f} members/s; {result['compute_seconds']:.1f} s before the cluster's shutdown)"
+            f"in {result['seconds']:.1f} s ({rate} members/s; {result['compute_seconds']:.1f} s before the cluster's shutdown)"
         )

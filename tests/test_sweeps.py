@@ -7,7 +7,7 @@ import pytest
 
 from buccalmass.errors import InputError
 from buccalmass.params import SPECS
-from buccalmass.sweeps.run import chunk_size_for, output_grid, sweep_duration
+from buccalmass.sweeps.run import check_out, chunk_size_for, output_grid, sweep_duration
 from buccalmass.sweeps.spec import design_table, member_stimulus, parse_spec
 
 BASE = """
@@ -186,3 +186,14 @@ def test_design_check_names_the_bad_member():
     with pytest.raises(InputError, match=r"member 1 \(e=2.5, s=2\): pulse i2: pulses overlap"):
         template.check(values, 3, "s.toml")
     template.check({"e": values["e"][[0, 2]], "s": values["s"][[0, 2]]}, 2, "s.toml")  # the others are fine
+
+
+def test_out_is_checked_before_any_work(tmp_path):
+    (tmp_path / "taken.zarr").write_text("a file")
+    with pytest.raises(InputError, match="is a file, not a Zarr folder"):
+        check_out(tmp_path / "taken.zarr")
+    with pytest.raises(InputError, match="cannot write in"):
+        check_out(tmp_path / "taken.zarr" / "inner.zarr")  # its nearest existing "folder" is that file
+    with pytest.raises(InputError, match="name it"):
+        check_out(tmp_path / "store")
+    assert check_out(tmp_path / "new" / "s.zarr") == tmp_path / "new" / "s.zarr"  # a folder still to be made is not an error here

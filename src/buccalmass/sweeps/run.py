@@ -326,6 +326,11 @@ def check_out(out) -> Path:
     out = Path(out)
     if out.suffix != ".zarr":
         raise InputError(f"--out {out}: a sweep store is a Zarr folder; name it *.zarr")
+    if out.exists() and not out.is_dir():
+        raise InputError(f"--out {out}: is a file, not a Zarr folder")
+    parent = next((q for q in out.absolute().parents if q.exists()), None)  # the store's nearest existing folder
+    if parent is not None and not (parent.is_dir() and os.access(parent, os.W_OK | os.X_OK)):
+        raise InputError(f"--out {out}: cannot write in {parent}")  # before any cluster starts
     return out
 
 

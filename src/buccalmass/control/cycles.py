@@ -115,14 +115,12 @@ def i2_onsets_from_events(neuron_init: np.ndarray, motor_i2_hz: np.ndarray, time
     """
     on = np.asarray(neuron_init, dtype=bool).copy()
     motor = np.asarray(motor_i2_hz, dtype=float)
+    times = np.asarray(times, dtype=float)
     onsets = []
-    driven = None  # the drive after the controller first settles at t = 0
-    i, n = 0, len(times)
-    while i < n or driven is None:
-        t = times[i] if i < n and (driven is not None or times[i] == 0.0) else 0.0
-        while i < n and times[i] == t:
-            on[int(neurons[i])] = bool(values[i])
-            i += 1
+    driven = False
+    for t in np.unique(np.append(times, 0.0)):  # the controller settled at t = 0, then each event time
+        for j in np.flatnonzero(times == t):  # in the log's order
+            on[int(neurons[j])] = bool(values[j])
         now = bool(motor[on].sum() > 0.0)
         if now and not driven:
             onsets.append(float(t))

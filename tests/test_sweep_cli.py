@@ -102,6 +102,34 @@ def cmdline(pid: int) -> str:
         return ""
 
 
+def signal_mid_run(spec_file, out: Path, chunks: int, sig: int, wait_s: float, group: bool = False):
+    """Start the sweep on one worker, send ``sig`` once ``chunks`` chunks are done (to its whole
+    process group if ``group``, as a terminal's Ctrl-C does); returns (the finished process,
+    its worker processes as found just before the signal)."""
+    proc = subprocess.Popen(sweep_cmd(spec_file, out, "--workers", "1"), env=env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True, start_new_session=group)
+    try:
+        deadline = time.time() + 240
+        while n_done(out) < chunks and proc.poll() is None and time.time() < deadline:
+            time.sleep(0.005)
+        kids = worker_processes(proc.pid)
+        assert kids, "no worker processes found"
+        os.killpg(proc.pid, sig) if group else proc.send_signal(sig)
+        proc.wait(wait_s)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    return proc, kids
+
+
+def assert_gone(pids: list[int]) -> None:
+    """The processes ``pids`` end within 30 s (the local cluster goes with the command)."""
+    deadline = time.time() + 30
+    while any(alive(k) for k in pids) and time.time() < deadline:
+        time.sleep(0.05)
+    assert not any(alive(k) for k in pids)
+
+
 @pytest.fixture(scope="module")
 def spec_file(tmp_path_factory):
     path = tmp_path_factory.mktemp("spec") / "sweep.toml"
@@ -155,22 +183,10 @@ def test_a_different_spec_is_refused(spec_file, reference, tmp_path):
 @pytest.mark.slow
 def test_sigkill_then_rerun_gives_the_same_store(spec_file, reference, tmp_path):
     out = tmp_path / "killed.zarr"
-    proc = subprocess.Popen(sweep_cmd(spec_file, out, "--workers", "1"), env=env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE)
-    try:
-        deadline = time.time() + 240
-        while n_done(out) < 2 and proc.poll() is None and time.time() < deadline:
-            time.sleep(0.005)
-        kids = children(proc.pid)
-        proc.send_signal(signal.SIGKILL)
-        proc.wait(30)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
+    _, kids = signal_mid_run(spec_file, out, 2, signal.SIGKILL, 30)
     done = n_done(out)
     assert 2 <= done < 16, f"the kill came at {done} of 16 chunks; expected mid-run"
-    time.sleep(1.0)
-    # the local cluster's worker processes go with the command
-    assert not [k for k in kids if cmdline(k) and "spawn_main" in cmdline(k)]
+    assert_gone(kids)  # the local cluster's worker processes go with the command
     r = run(sweep_cmd(spec_file, out)[:-2])  # without --chunk-size: the store's is used
     assert r.returncode == 0, r.stderr
     assert f"chunks already done" in r.stdout
@@ -301,23 +317,24 @@ def test_unreachable_scheduler_exits_2_and_writes_nothing(tmp_path):
 @pytest.mark.slow
 def test_sigterm_exits_143_and_the_rerun_finishes(spec_file, reference, tmp_path):
     out = tmp_path / "terminated.zarr"
-    proc = subprocess.Popen(sweep_cmd(spec_file, out, "--workers", "1"), env=env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE)
-    try:
-        deadline = time.time() + 240
-        while n_done(out) < 1 and proc.poll() is None and time.time() < deadline:
-            time.sleep(0.005)
-        kids = worker_processes(proc.pid)
-        assert kids, "no worker processes found"
-        proc.send_signal(signal.SIGTERM)
-        proc.wait(120)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
+    proc, kids = signal_mid_run(spec_file, out, 1, signal.SIGTERM, 120)
     assert proc.returncode == 143
-    deadline = time.time() + 30
-    while any(alive(k) for k in kids) and time.time() < deadline:
-        time.sleep(0.05)
-    assert not any(alive(k) for k in kids)  # the cluster was shut down
+    assert_gone(kids)  # the cluster was shut down
+    r = run(sweep_cmd(spec_file, out))
+    assert r.returncode == 0, r.stderr
+    assert_same_store(out, reference)
+
+
+@pytest.mark.slow
+def test_ctrl_c_in_a_terminal_is_one_line_and_the_rerun_finishes(spec_file, reference, tmp_path):
+    # Ctrl-C goes to the terminal's whole foreground process group: the command and its local workers
+    out = tmp_path / "ctrl-c.zarr"
+    proc, kids = signal_mid_run(spec_file, out, 1, signal.SIGINT, 120, group=True)
+    err = proc.stderr.read()
+    assert proc.returncode == 130, err
+    assert "Traceback" not in err and "KeyboardInterrupt" not in err, err
+    assert err.strip().splitlines()[-1].startswith("buccalmass: interrupted"), err
+    assert_gone(kids)
     r = run(sweep_cmd(spec_file, out))
     assert r.returncode == 0, r.stderr
     assert_same_store(out, reference)

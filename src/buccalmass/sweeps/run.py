@@ -386,6 +386,8 @@ MULTIPROCESSING_METHOD = "forkserver"
 #: is set by the nanny only after the fork; numba and the compiled code are loaded in each
 #: worker (:mod:`.worker`).
 FORKSERVER_PRELOAD = ("distributed", "numpy", "pandas", "xarray", "zarr", "scipy")
+#: Set in the environment of the local cluster's workers (:func:`local_cluster`).
+LOCAL_WORKER_ENV = "BUCCALMASS_LOCAL_WORKER"
 
 
 def local_cluster(workers: int | None):
@@ -395,7 +397,8 @@ def local_cluster(workers: int | None):
     from distributed.utils import get_mp_context
 
     n = workers or len(os.sched_getaffinity(0))
-    env = {"NUMBA_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}
+    env = {"NUMBA_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1",
+           LOCAL_WORKER_ENV: "1"}  # the workers leave Ctrl-C to this command (worker.dask_setup)
     dask.config.set({"distributed.worker.multiprocessing-method": MULTIPROCESSING_METHOD})
     ctx = get_mp_context()  # Dask's context (it sets its own fork-server preload once) ...
     if MULTIPROCESSING_METHOD == "forkserver":

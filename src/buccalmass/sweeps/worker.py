@@ -22,4 +22,16 @@ def warm_up() -> None:
 
 
 def dask_setup(worker) -> None:  # the preload hook Dask calls on worker start
+    import os
+    import signal
+    import threading
+
+    from .run import LOCAL_WORKER_ENV
+
+    if os.environ.get(LOCAL_WORKER_ENV) == "1" and threading.current_thread() is threading.main_thread():
+        # A worker of `buccalmass sweep`'s own cluster shares the terminal's process group, so
+        # Ctrl-C reaches it too; it ignores it: the command stops the sweep, keeps the finished
+        # chunks, closes the cluster and exits 130 (without this every worker printed a
+        # KeyboardInterrupt traceback).  Workers of a cluster of your own keep their Ctrl-C.
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
     warm_up()

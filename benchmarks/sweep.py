@@ -21,11 +21,14 @@ in [1, 5] s, 8.5-s bites (I2 20 Hz 0-5 s, I1/I3 20 Hz from the onset to 8.5 s), 
   ready with the engine loaded, the tasks, closing the cluster); ``tasks_members_per_s``: members
   over ``tasks_s`` (the steady state);
 * ``ratio`` = sweep / in-process (the issue asks >= 0.7 on 2 cores), ``ratio_run`` and
-  ``ratio_tasks`` likewise; the in-process side is measured before and after the sweep
-  (``inprocess_after_members_per_s``) and the ratios use the mean of the two, since the load of
-  a shared machine changes during a run.
+  ``ratio_tasks`` likewise.  The load of a shared machine changes during a run, so the sweep
+  is run ``--repeat`` times (default 3), each between two in-process references
+  (``inprocess_members_per_s_each``), and compared with the mean of its two neighbours;
+  ``ratios`` lists every sweep's ratio, ``ratio_median`` is their median, and the other fields
+  are those of the median run.
 
-The CPU may be shared with other work: every number is one measurement, noisy in that case.
+The CPU may be shared with other work: every number is one measurement, noisy in that case
+(the median over ``--repeat`` sweeps is the figure to quote).
 """
 
 from __future__ import annotations
@@ -40,6 +43,8 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+
+import numpy as np
 
 SRC = Path(__file__).resolve().parents[1] / "src"
 sys.path.insert(0, str(SRC))
@@ -141,6 +146,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--members", type=int, default=20_000)
     ap.add_argument("--chunk-sizes", default="", help="comma-separated task sizes to compare (default: the command's choice)")
+    ap.add_argument("--repeat", type=int, default=3, help="sweeps to run, each between two in-process references (default 3; the median ratio is reported)")
     ap.add_argument("--task-cost", default="", help="comma-separated task sizes whose fixed cost to measure in-process (e.g. 64,256,1024,4096), then stop")
     args = ap.parse_args()
     tmp = Path(tempfile.mkdtemp(prefix="bench-sweep-"))
@@ -151,27 +157,38 @@ def main() -> None:
             print(json.dumps(task_cost(spec, [int(x) for x in args.task_cost.split(",")]), indent=2))
             return
         result = {"members": args.members, "cores": len(os.sched_getaffinity(0)), "load_average_1min_before": os.getloadavg()[0]}
-        result.update(in_process(spec, args.members))
         sizes = [int(s) for s in args.chunk_sizes.split(",") if s] or [None]
+        # in-process, sweep, in-process, sweep, ...: on a shared machine the load changes during a
+        # run, so each sweep is compared with the mean of the in-process rates just before and
+        # just after it, and with --repeat the median of the ratios is reported
+        refs = [in_process(spec, args.members)]
         runs = []
-        for size in sizes:
-            store = tmp / f"bench-{size}.zarr"
-            run = sweep(spec, store, args.members, size)
-            shutil.rmtree(store, ignore_errors=True)
-            runs.append(run)
-        # the reference again after the sweeps: on a shared machine the load changes during a run;
-        # the ratios use the mean of the two in-process rates (both printed)
-        after = in_process(spec, args.members)
-        result["inprocess_after_members_per_s"] = after["inprocess_members_per_s"]
-        result["inprocess_engine_only_after_members_per_s"] = after["inprocess_engine_only_members_per_s"]
-        ref = 0.5 * (result["inprocess_members_per_s"] + after["inprocess_members_per_s"])
-        ref_engine = 0.5 * (result["inprocess_engine_only_members_per_s"] + after["inprocess_engine_only_members_per_s"])
-        for run in runs:
+        for _ in range(args.repeat):
+            for size in sizes:
+                store = tmp / f"bench-{size}.zarr"
+                run = sweep(spec, store, args.members, size)
+                shutil.rmtree(store, ignore_errors=True)
+                runs.append(run)
+            refs.append(in_process(spec, args.members))
+        per_round = len(sizes)
+        for i, run in enumerate(runs):
+            before, after = refs[i // per_round], refs[i // per_round + 1]
+            ref = 0.5 * (before["inprocess_members_per_s"] + after["inprocess_members_per_s"])
+            ref_engine = 0.5 * (before["inprocess_engine_only_members_per_s"] + after["inprocess_engine_only_members_per_s"])
+            run["inprocess_members_per_s"] = ref
             run["ratio"] = run["sweep_members_per_s"] / ref
             run["ratio_run"] = run["sweep_run_members_per_s"] / ref
             run["ratio_tasks"] = run["tasks_members_per_s"] / ref
             run["ratio_vs_engine_only"] = run["sweep_members_per_s"] / ref_engine
-        result.update(runs[0] if len(runs) == 1 else {"by_chunk_size": runs})
+        result.update({k: v for k, v in refs[0].items() if k != "inprocess_members_per_s"})
+        result["inprocess_members_per_s_each"] = [r["inprocess_members_per_s"] for r in refs]
+        if per_round == 1:
+            ratios = [r["ratio"] for r in runs]
+            result["ratios"] = ratios
+            result.update(sorted(runs, key=lambda r: r["ratio"])[len(runs) // 2])  # the median run
+            result["ratio_median"] = float(np.median(ratios))
+        else:
+            result["by_chunk_size"] = runs
         result["load_average_1min_after"] = os.getloadavg()[0]
         print(json.dumps({k: (round(v, 3) if isinstance(v, float) else v) for k, v in result.items()}, indent=2))
     finally:

@@ -338,3 +338,40 @@ def test_ctrl_c_in_a_terminal_is_one_line_and_the_rerun_finishes(spec_file, refe
     r = run(sweep_cmd(spec_file, out))
     assert r.returncode == 0, r.stderr
     assert_same_store(out, reference)
+
+
+def _worker_state():
+    """Run on a worker: how it came to be (see test_local_workers_are_forked_with_the_engine_loaded)."""
+    import numba
+
+    from buccalmass import dopri
+
+    import buccalmass
+
+    return {
+        "package": buccalmass.__file__,
+        "forked_from_preloaded_server": "buccalmass.sweeps.forkserver" in sys.modules,
+        "threading_layer": os.environ.get("NUMBA_THREADING_LAYER"),
+        "numba_threads": numba.config.NUMBA_NUM_THREADS,
+        "kernel_loaded": bool(dopri.run_members.signatures),
+    }
+
+
+@pytest.mark.slow
+def test_local_workers_are_forked_with_the_engine_loaded():
+    """sweeps.forkserver's claim: the local cluster's workers are forked from a server that has
+    imported the engine and loaded its compiled code (so no worker loads it again), with one numba
+    thread and the fork-safe workqueue layer, running the same copy of the package as this process
+    (pytest puts src/ on sys.path; an older copy may be installed); this process keeps its settings."""
+    from dask.distributed import Client
+
+    import buccalmass
+    from buccalmass.sweeps.run import local_cluster
+
+    before = {k: os.environ.get(k) for k in ("NUMBA_THREADING_LAYER", "NUMBA_NUM_THREADS")}
+    with local_cluster(1) as cluster, Client(cluster) as client:
+        state = client.submit(_worker_state, pure=False).result()
+    assert state == {"package": buccalmass.__file__,  # this copy of the package, not another on the default sys.path
+                     "forked_from_preloaded_server": True, "threading_layer": "workqueue", "numba_threads": 1, "kernel_loaded": True}
+    assert "buccalmass.sweeps.forkserver" not in sys.modules  # imported by the server only
+    assert {k: os.environ.get(k) for k in before} == before

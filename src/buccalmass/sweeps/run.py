@@ -20,6 +20,7 @@ from __future__ import annotations
 import hashlib
 import math
 import os
+import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -376,33 +377,59 @@ def plan_sweep(spec: SweepSpec, out: Path, overwrite: bool = False, chunk_size: 
 
 
 #: How the local cluster starts its worker processes (``distributed.worker.multiprocessing-method``):
-#: "forkserver" forks every worker from one server process that has imported Dask and the engine
-#: once (:data:`FORKSERVER_PRELOAD`), instead of starting a fresh interpreter per worker
-#: ("spawn", Dask's default).  Measured on the 2-core machine (docs/sweeps.md, "Throughput"): the
-#: same time to "ready", and closing the cluster 0.05 s instead of 0.6-1.2 s.
+#: "forkserver" forks every worker from one server process that has imported Dask and loaded
+#: the engine's compiled code once (:data:`FORKSERVER_PRELOAD`, :mod:`.forkserver`), instead of
+#: starting a fresh interpreter per worker that loads it again ("spawn", Dask's default).
+#: Measured on the 2-core machine: docs/sweeps.md, "Throughput".
 MULTIPROCESSING_METHOD = "forkserver"
-#: Modules the fork server imports before forking workers.  Not numba (nor buccalmass, which
-#: imports it): numba reads NUMBA_NUM_THREADS when it is imported, and the workers' value (1)
-#: is set by the nanny only after the fork; numba and the compiled code are loaded in each
-#: worker (:mod:`.worker`).
-FORKSERVER_PRELOAD = ("distributed", "numpy", "pandas", "xarray", "zarr", "scipy")
+#: Modules the fork server imports before forking workers; :mod:`.forkserver` first, since it
+#: sets numba's thread count and threading layer before numba is imported.
+FORKSERVER_PRELOAD = ("buccalmass.sweeps.forkserver", "distributed", "numpy", "pandas", "xarray", "zarr", "scipy")
 #: Set in the environment of the local cluster's workers (:func:`local_cluster`).
 LOCAL_WORKER_ENV = "BUCCALMASS_LOCAL_WORKER"
 
 
-def local_cluster(workers: int | None):
-    """A LocalCluster: ``workers`` single-threaded processes (default: one per core), numba on one thread each."""
+def start_fork_server() -> None:
+    """Set the local cluster's start method and, for "forkserver", start the fork server now.
+
+    Its preload (:data:`FORKSERVER_PRELOAD`: Dask, xarray, Zarr and the engine's compiled code,
+    about 2 s) then runs on the other core while this process reads the design and writes the
+    store's skeleton, instead of after the scheduler has started.  Calling it again does nothing.
+    """
+    import multiprocessing.forkserver
+
     import dask
-    from dask.distributed import LocalCluster
     from distributed.utils import get_mp_context
 
-    n = workers or len(os.sched_getaffinity(0))
-    env = {"NUMBA_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1",
-           LOCAL_WORKER_ENV: "1"}  # the workers leave Ctrl-C to this command (worker.dask_setup)
     dask.config.set({"distributed.worker.multiprocessing-method": MULTIPROCESSING_METHOD})
     ctx = get_mp_context()  # Dask's context (it sets its own fork-server preload once) ...
     if MULTIPROCESSING_METHOD == "forkserver":
         ctx.set_forkserver_preload(list(FORKSERVER_PRELOAD))  # ... and ours, before the server starts
+        # The server imports its preload with the interpreter's default sys.path, not this
+        # process's (Python 3.11 passes sys_path to it but does not use it): without this it
+        # could import another copy of buccalmass (an older installed one beside a source
+        # checkout on sys.path), which the workers forked from it would then run.
+        home = str(Path(sys.modules["buccalmass"].__file__).resolve().parents[1])
+        saved = os.environ.get("PYTHONPATH")
+        os.environ["PYTHONPATH"] = home + (os.pathsep + saved if saved else "")
+        try:
+            # what Process.start() calls first (multiprocessing has no public name for it)
+            multiprocessing.forkserver.ensure_running()
+        finally:
+            if saved is None:
+                del os.environ["PYTHONPATH"]
+            else:
+                os.environ["PYTHONPATH"] = saved
+
+
+def local_cluster(workers: int | None):
+    """A LocalCluster: ``workers`` single-threaded processes (default: one per core), numba on one thread each."""
+    from dask.distributed import LocalCluster
+
+    n = workers or len(os.sched_getaffinity(0))
+    env = {"NUMBA_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1",
+           LOCAL_WORKER_ENV: "1"}  # the workers leave Ctrl-C to this command (worker.dask_setup)
+    start_fork_server()
     return LocalCluster(
         n_workers=n, threads_per_worker=1, processes=True, dashboard_address="127.0.0.1:0",
         env=env, silence_logs=50, preload=["buccalmass.sweeps.worker"],
@@ -504,6 +531,8 @@ class ClusterClient:
         """Start :meth:`connect` in a thread; :meth:`wait` returns its Client."""
         from concurrent.futures import ThreadPoolExecutor
 
+        if not self.scheduler:
+            start_fork_server()  # at once, in this thread: the server's preload is the longest step
         self._pool = ThreadPoolExecutor(1, thread_name_prefix="buccalmass-cluster")
         self._future = self._pool.submit(self.connect)
 

@@ -10,15 +10,18 @@ from __future__ import annotations
 
 
 def warm_up() -> None:
-    """Import the engine and run one tiny bite (loads the compiled code from numba's cache)."""
+    """Load the compiled code a sweep task runs (numba's cache): two tiny members through
+    :func:`.run.solve_members`, the bite and the continuation to the end equilibrium."""
     import numba
 
-    from ..solve import SaveAt, simulate
+    from ..params import Parameters
     from ..stimulus import parse_pulses
+    from .run import solve_members
 
     numba.set_num_threads(1)
     bite = parse_pulses("i2=20@0-0.01")
-    simulate([bite, bite], form="quasi-static", save=SaveAt(summary_only=True), duration=0.01, on_failure="status")
+    params = [Parameters.default()] * 2
+    solve_members(bite, params, duration=0.01, dt=0.01, form="quasi-static", time_courses=False)
 
 
 def dask_setup(worker) -> None:  # the preload hook Dask calls on worker start

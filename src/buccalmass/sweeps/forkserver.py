@@ -1,0 +1,28 @@
+"""Imported once by the local cluster's fork server: the engine's compiled code, loaded before any worker is forked.
+
+:func:`buccalmass.sweeps.run.local_cluster` starts its workers with the "forkserver" method and
+lists this module first in the server's preload (:data:`buccalmass.sweeps.run.FORKSERVER_PRELOAD`),
+so every worker is forked with numba's machine code already loaded from its cache (about 1 s per
+worker on the 2-core machine, paid once instead of once per worker).
+
+Two numba settings are fixed here, before numba is imported, because they cannot change later:
+
+* ``NUMBA_NUM_THREADS=1``: each worker is one process with one task thread;
+* ``NUMBA_THREADING_LAYER=workqueue``: numba's own thread pool, which may be forked after use.
+  The OpenMP layer aborts a forked child that uses it ("fork() called from a process already
+  using GNU OpenMP"); with one thread per worker the layer makes no difference to speed.
+
+Only this server process and the workers forked from it see these settings; the command's own
+process (and a cluster of your own) keep theirs.
+"""
+
+from __future__ import annotations
+
+import os
+
+os.environ["NUMBA_NUM_THREADS"] = "1"
+os.environ["NUMBA_THREADING_LAYER"] = "workqueue"
+
+from .worker import warm_up  # noqa: E402  (after the settings above)
+
+warm_up()

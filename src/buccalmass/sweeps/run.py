@@ -396,15 +396,16 @@ def start_fork_server() -> None:
     about 2 s) then runs on the other core while this process reads the design and writes the
     store's skeleton, instead of after the scheduler has started.  Calling it again does nothing.
     """
+    import multiprocessing
     import multiprocessing.forkserver
 
     import dask
-    from distributed.utils import get_mp_context
 
     dask.config.set({"distributed.worker.multiprocessing-method": MULTIPROCESSING_METHOD})
-    ctx = get_mp_context()  # Dask's context (it sets its own fork-server preload once) ...
     if MULTIPROCESSING_METHOD == "forkserver":
-        ctx.set_forkserver_preload(list(FORKSERVER_PRELOAD))  # ... and ours, before the server starts
+        # the context Dask's nannies use (multiprocessing's one fork server); Dask sets its own
+        # preload list on it later, which does nothing once the server is running
+        multiprocessing.get_context("forkserver").set_forkserver_preload(list(FORKSERVER_PRELOAD))
         # The server imports its preload with the interpreter's default sys.path, not this
         # process's (Python 3.11 passes sys_path to it but does not use it): without this it
         # could import another copy of buccalmass (an older installed one beside a source

@@ -77,7 +77,7 @@ def children(pid: int) -> list[int]:
 def worker_processes(pid: int) -> list[int]:
     """The local cluster's worker processes under the command ``pid``: started by spawn (their
     own interpreter, ``spawn_main``) or forked from the fork server (children of the
-    ``multiprocessing.forkserver`` process, sweeps.run.MULTIPROCESSING_METHOD)."""
+    ``multiprocessing.forkserver`` process, sweeps.cluster.MULTIPROCESSING_METHOD)."""
     out = []
     for k in children(pid):
         line = cmdline(k)
@@ -366,7 +366,7 @@ def test_local_workers_are_forked_with_the_engine_loaded():
     from dask.distributed import Client
 
     import buccalmass
-    from buccalmass.sweeps.run import local_cluster
+    from buccalmass.sweeps.cluster import local_cluster
 
     before = {k: os.environ.get(k) for k in ("NUMBA_THREADING_LAYER", "NUMBA_NUM_THREADS")}
     with local_cluster(1) as cluster, Client(cluster) as client:

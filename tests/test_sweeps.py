@@ -7,8 +7,8 @@ import pytest
 
 from buccalmass.errors import InputError
 from buccalmass.params import SPECS
-from buccalmass.sweeps.run import check_out, chunk_size_for, output_grid, sweep_duration
-from buccalmass.sweeps.spec import design_table, member_stimulus, parse_spec
+from buccalmass.sweeps.run import chunk_size_for, output_grid, sweep_duration
+from buccalmass.sweeps.spec import check_out, design_table, member_stimulus, parse_spec
 
 BASE = """
 stimulus = "i2={i2_hz}@0-5;i1i3=20@{onset_s}-8.5"

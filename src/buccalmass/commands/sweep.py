@@ -33,8 +33,8 @@ def sweep(
     import contextlib
     import time
 
-    from ..sweeps.run import ClusterClient, check_out, plan_sweep, run_sweep
-    from ..sweeps.spec import load_spec
+    from ..sweeps.cluster import ClusterClient
+    from ..sweeps.spec import check_out, load_spec
 
     t0 = time.perf_counter()
     check_cluster_options(scheduler, workers)
@@ -47,6 +47,8 @@ def sweep(
     with early if early is not None else contextlib.nullcontext():
         if early is not None:
             early.connect_in_background()
+        from ..sweeps.run import plan_sweep, run_sweep  # xarray, Zarr: imported once the fork server is starting
+
         plan = plan_sweep(spec, out, overwrite=overwrite, chunk_size=chunk_size)
         result = run_sweep(plan, scheduler=scheduler, workers=workers, echo=typer.echo, cluster=early, t0=t0)
     if early is not None:

@@ -1,7 +1,7 @@
 """Imported once by the local cluster's fork server: the engine's compiled code, loaded before any worker is forked.
 
-:func:`buccalmass.sweeps.run.local_cluster` starts its workers with the "forkserver" method and
-lists this module first in the server's preload (:data:`buccalmass.sweeps.run.FORKSERVER_PRELOAD`),
+:func:`buccalmass.sweeps.cluster.local_cluster` starts its workers with the "forkserver" method and
+lists this module first in the server's preload (:data:`buccalmass.sweeps.cluster.FORKSERVER_PRELOAD`),
 so every worker is forked with numba's machine code already loaded from its cache (about 1 s per
 worker on the 2-core machine, paid once instead of once per worker).
 

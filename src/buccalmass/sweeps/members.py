@@ -12,7 +12,7 @@ same (read-only) arrays; only the redundant per-object checks are skipped.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Mapping, Sequence
+from typing import Mapping
 
 import numpy as np
 

@@ -7,7 +7,7 @@ store, runs them through the solver (:func:`solve_members`, the one place that c
 writes its chunk-aligned region of every output directly into the store, and marks the
 chunk done.  Nothing is gathered on the client but a member count per task.
 
-Clusters: by default a :class:`dask.distributed.LocalCluster` with one single-threaded
+Clusters (:mod:`.cluster`): by default a :class:`dask.distributed.LocalCluster` with one single-threaded
 worker process per core (numba set to one thread per task, so the machine is not
 oversubscribed); or any running Dask scheduler (``--scheduler tcp://HOST:PORT``).  A task
 whose worker dies is rerun by the scheduler (``distributed.scheduler.allowed-failures``),
@@ -19,18 +19,17 @@ from __future__ import annotations
 
 import hashlib
 import math
-import os
-import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable, Mapping, Sequence
+from typing import Any, Callable, Mapping
 
 import numpy as np
 
 from ..errors import InputError, SolverError
 from ..signals import Interrupted
-from .spec import THRESHOLD_PREFIX, SweepSpec, design_table, member_stimulus
+from .cluster import ClusterClient
+from .spec import THRESHOLD_PREFIX, SweepSpec, check_out, design_table, member_stimulus
 from . import store as st
 
 __all__ = ["solve_members", "compute_chunk", "run_sweep", "chunk_size_for", "SweepJob", "sweep_duration", "DEFAULT_CHUNK"]
@@ -322,19 +321,6 @@ class SweepPlan:
     existing: Mapping[str, Any] | None
 
 
-def check_out(out) -> Path:
-    """``--out`` as a Path; InputError unless it names a Zarr folder (``*.zarr``)."""
-    out = Path(out)
-    if out.suffix != ".zarr":
-        raise InputError(f"--out {out}: a sweep store is a Zarr folder; name it *.zarr")
-    if out.exists() and not out.is_dir():
-        raise InputError(f"--out {out}: is a file, not a Zarr folder")
-    parent = next((q for q in out.absolute().parents if q.exists()), None)  # the store's nearest existing folder
-    if parent is not None and not (parent.is_dir() and os.access(parent, os.W_OK | os.X_OK)):
-        raise InputError(f"--out {out}: cannot write in {parent}")  # before any cluster starts
-    return out
-
-
 def plan_sweep(spec: SweepSpec, out: Path, overwrite: bool = False, chunk_size: int | None = None) -> SweepPlan:
     """Check everything and build the design; raises InputError (nothing written) on any problem."""
     out = check_out(out)
@@ -374,67 +360,6 @@ def plan_sweep(spec: SweepSpec, out: Path, overwrite: bool = False, chunk_size: 
         digest=hashlib.sha256((attrs["spec"] + str(attrs["chunk_size"]) + attrs["buccalmass_version"]).encode()).hexdigest()[:16],
     )
     return SweepPlan(spec, out, job, attrs, table, times, -(-spec.n_members // chunk_size), None if overwrite else existing)
-
-
-#: How the local cluster starts its worker processes (``distributed.worker.multiprocessing-method``):
-#: "forkserver" forks every worker from one server process that has imported Dask and loaded
-#: the engine's compiled code once (:data:`FORKSERVER_PRELOAD`, :mod:`.forkserver`), instead of
-#: starting a fresh interpreter per worker that loads it again ("spawn", Dask's default).
-#: Measured on the 2-core machine: docs/sweeps.md, "Throughput".
-MULTIPROCESSING_METHOD = "forkserver"
-#: Modules the fork server imports before forking workers; :mod:`.forkserver` first, since it
-#: sets numba's thread count and threading layer before numba is imported.
-FORKSERVER_PRELOAD = ("buccalmass.sweeps.forkserver", "distributed", "numpy", "pandas", "xarray", "zarr", "scipy")
-#: Set in the environment of the local cluster's workers (:func:`local_cluster`).
-LOCAL_WORKER_ENV = "BUCCALMASS_LOCAL_WORKER"
-
-
-def start_fork_server() -> None:
-    """Set the local cluster's start method and, for "forkserver", start the fork server now.
-
-    Its preload (:data:`FORKSERVER_PRELOAD`: Dask, xarray, Zarr and the engine's compiled code,
-    about 2 s) then runs on the other core while this process reads the design and writes the
-    store's skeleton, instead of after the scheduler has started.  Calling it again does nothing.
-    """
-    import multiprocessing
-    import multiprocessing.forkserver
-
-    import dask
-
-    dask.config.set({"distributed.worker.multiprocessing-method": MULTIPROCESSING_METHOD})
-    if MULTIPROCESSING_METHOD == "forkserver":
-        # the context Dask's nannies use (multiprocessing's one fork server); Dask sets its own
-        # preload list on it later, which does nothing once the server is running
-        multiprocessing.get_context("forkserver").set_forkserver_preload(list(FORKSERVER_PRELOAD))
-        # The server imports its preload with the interpreter's default sys.path, not this
-        # process's (Python 3.11 passes sys_path to it but does not use it): without this it
-        # could import another copy of buccalmass (an older installed one beside a source
-        # checkout on sys.path), which the workers forked from it would then run.
-        home = str(Path(sys.modules["buccalmass"].__file__).resolve().parents[1])
-        saved = os.environ.get("PYTHONPATH")
-        os.environ["PYTHONPATH"] = home + (os.pathsep + saved if saved else "")
-        try:
-            # what Process.start() calls first (multiprocessing has no public name for it)
-            multiprocessing.forkserver.ensure_running()
-        finally:
-            if saved is None:
-                del os.environ["PYTHONPATH"]
-            else:
-                os.environ["PYTHONPATH"] = saved
-
-
-def local_cluster(workers: int | None):
-    """A LocalCluster: ``workers`` single-threaded processes (default: one per core), numba on one thread each."""
-    from dask.distributed import LocalCluster
-
-    n = workers or len(os.sched_getaffinity(0))
-    env = {"NUMBA_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1",
-           LOCAL_WORKER_ENV: "1"}  # the workers leave Ctrl-C to this command (worker.dask_setup)
-    start_fork_server()
-    return LocalCluster(
-        n_workers=n, threads_per_worker=1, processes=True, dashboard_address="127.0.0.1:0",
-        env=env, silence_logs=50, preload=["buccalmass.sweeps.worker"],
-    )
 
 
 def run_sweep(
@@ -514,65 +439,6 @@ def run_sweep(
     if not done.all():
         raise SolverError(f"{out}: {int((~done).sum())} chunks not marked done after the run; run the same command again to finish them")
     return {"members": n, "computed": computed, "chunks": plan.n_chunks, "seconds": seconds, "compute_seconds": compute_seconds}
-
-
-class ClusterClient:
-    """Context manager: :meth:`connect` gives a Client on ``scheduler`` or on a new LocalCluster;
-    both are closed on exit."""
-
-    def __init__(self, scheduler: str | None, workers: int | None):
-        self.scheduler, self.workers = scheduler, workers
-        self.cluster = self.client = None
-        self._pool = self._future = None
-
-    def __enter__(self):
-        return self
-
-    def connect_in_background(self) -> None:
-        """Start :meth:`connect` in a thread; :meth:`wait` returns its Client."""
-        from concurrent.futures import ThreadPoolExecutor
-
-        if not self.scheduler:
-            start_fork_server()  # at once, in this thread: the server's preload is the longest step
-        self._pool = ThreadPoolExecutor(1, thread_name_prefix="buccalmass-cluster")
-        self._future = self._pool.submit(self.connect)
-
-    def wait(self):
-        return self._future.result()
-
-    def connect(self):
-        from dask.distributed import Client
-
-        if self.scheduler:
-            try:
-                self.client = Client(self.scheduler, timeout="10s")
-            except (OSError, TimeoutError) as exc:
-                raise InputError(f"--scheduler {self.scheduler}: cannot connect ({exc})") from None
-            if not self.client.scheduler_info().get("workers"):
-                try:
-                    self.client.wait_for_workers(1, timeout=30)
-                except TimeoutError:
-                    raise InputError(f"--scheduler {self.scheduler}: no workers joined within 30 s; start some with `dask worker {self.scheduler}`") from None
-        else:
-            self.cluster = local_cluster(self.workers)
-            self.client = Client(self.cluster)
-        return self.client
-
-    def __exit__(self, *exc):
-        import contextlib
-
-        if self._future is not None:
-            # interrupted while the cluster was starting: let it finish starting, so it can be closed
-            with contextlib.suppress(BaseException):
-                self._future.result()
-            self._pool.shutdown()
-        if self.client is not None:
-            with contextlib.suppress(Exception):
-                self.client.close()
-        if self.cluster is not None:
-            with contextlib.suppress(Exception):
-                self.cluster.close()
-        return False
 
 
 def _progress(total: int):

@@ -28,6 +28,7 @@ from __future__ import annotations
 import itertools
 import json
 import math
+import os
 import re
 import tomllib
 from dataclasses import dataclass, field
@@ -37,7 +38,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from ..errors import InputError
-from ..params import PARAMETER_NAMES, SPECS, Parameters, _unknown
+from ..params import SPECS, Parameters, _unknown
 from ..stimulus import Stimulus, parse_pulses, read_stimulus_csv
 
 __all__ = ["Factor", "SweepSpec", "examples", "load_spec", "parse_spec", "design_table", "member_stimulus", "DESIGN_KINDS", "FORMS"]
@@ -511,3 +512,16 @@ def design_table(spec: SweepSpec) -> dict[str, np.ndarray]:
     else:
         u = np.random.default_rng(spec.seed).random((spec.n, d))
     return {f.name: f.scale(u[:, i]) for i, f in enumerate(spec.factors)}
+
+
+def check_out(out) -> Path:
+    """``--out`` as a Path; InputError unless it names a Zarr folder (``*.zarr``)."""
+    out = Path(out)
+    if out.suffix != ".zarr":
+        raise InputError(f"--out {out}: a sweep store is a Zarr folder; name it *.zarr")
+    if out.exists() and not out.is_dir():
+        raise InputError(f"--out {out}: is a file, not a Zarr folder")
+    parent = next((q for q in out.absolute().parents if q.exists()), None)  # the store's nearest existing folder
+    if parent is not None and not (parent.is_dir() and os.access(parent, os.W_OK | os.X_OK)):
+        raise InputError(f"--out {out}: cannot write in {parent}")  # before any cluster starts
+    return out

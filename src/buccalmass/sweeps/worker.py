@@ -29,7 +29,7 @@ def dask_setup(worker) -> None:  # the preload hook Dask calls on worker start
     import signal
     import threading
 
-    from .run import LOCAL_WORKER_ENV
+    from .cluster import LOCAL_WORKER_ENV
 
     if os.environ.get(LOCAL_WORKER_ENV) == "1" and threading.current_thread() is threading.main_thread():
         # A worker of `buccalmass sweep`'s own cluster shares the terminal's process group, so

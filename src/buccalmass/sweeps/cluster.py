@@ -1,0 +1,138 @@
+"""The Dask cluster a sweep runs on: a LocalCluster started by the command, or one of yours.
+
+Kept apart from :mod:`.run` (which imports xarray and Zarr) so that the command can start the
+local cluster's fork server (:func:`start_fork_server`) before it imports anything heavy.
+
+* :func:`local_cluster`: one single-threaded worker process per core, forked from a fork server
+  that has loaded the engine (:mod:`.forkserver`);
+* :class:`ClusterClient`: a Client on ``--scheduler ADDRESS`` or on a new local cluster, started
+  in the background while the command builds the design and the store's skeleton.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+from pathlib import Path
+
+from ..errors import InputError
+
+
+#: How the local cluster starts its worker processes (``distributed.worker.multiprocessing-method``):
+#: "forkserver" forks every worker from one server process that has imported Dask and loaded
+#: the engine's compiled code once (:data:`FORKSERVER_PRELOAD`, :mod:`.forkserver`), instead of
+#: starting a fresh interpreter per worker that loads it again ("spawn", Dask's default).
+#: Measured on the 2-core machine: docs/sweeps.md, "Throughput".
+MULTIPROCESSING_METHOD = "forkserver"
+#: Modules the fork server imports before forking workers; :mod:`.forkserver` first, since it
+#: sets numba's thread count and threading layer before numba is imported.
+FORKSERVER_PRELOAD = ("buccalmass.sweeps.forkserver", "distributed", "numpy", "pandas", "xarray", "zarr", "scipy")
+#: Set in the environment of the local cluster's workers (:func:`local_cluster`).
+LOCAL_WORKER_ENV = "BUCCALMASS_LOCAL_WORKER"
+
+
+def start_fork_server() -> None:
+    """Set the local cluster's start method and, for "forkserver", start the fork server now.
+
+    Its preload (:data:`FORKSERVER_PRELOAD`: Dask, xarray, Zarr and the engine's compiled code,
+    about 2 s) then runs on the other core while this process reads the design and writes the
+    store's skeleton, instead of after the scheduler has started.  Calling it again does nothing.
+    """
+    import multiprocessing
+    import multiprocessing.forkserver
+
+    import dask
+
+    dask.config.set({"distributed.worker.multiprocessing-method": MULTIPROCESSING_METHOD})
+    if MULTIPROCESSING_METHOD == "forkserver":
+        # the context Dask's nannies use (multiprocessing's one fork server); Dask sets its own
+        # preload list on it later, which does nothing once the server is running
+        multiprocessing.get_context("forkserver").set_forkserver_preload(list(FORKSERVER_PRELOAD))
+        # The server imports its preload with the interpreter's default sys.path, not this
+        # process's (Python 3.11 passes sys_path to it but does not use it): without this it
+        # could import another copy of buccalmass (an older installed one beside a source
+        # checkout on sys.path), which the workers forked from it would then run.
+        home = str(Path(sys.modules["buccalmass"].__file__).resolve().parents[1])
+        saved = os.environ.get("PYTHONPATH")
+        os.environ["PYTHONPATH"] = home + (os.pathsep + saved if saved else "")
+        try:
+            # what Process.start() calls first (multiprocessing has no public name for it)
+            multiprocessing.forkserver.ensure_running()
+        finally:
+            if saved is None:
+                del os.environ["PYTHONPATH"]
+            else:
+                os.environ["PYTHONPATH"] = saved
+
+
+def local_cluster(workers: int | None):
+    """A LocalCluster: ``workers`` single-threaded processes (default: one per core), numba on one thread each."""
+    from dask.distributed import LocalCluster
+
+    n = workers or len(os.sched_getaffinity(0))
+    env = {"NUMBA_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1",
+           LOCAL_WORKER_ENV: "1"}  # the workers leave Ctrl-C to this command (worker.dask_setup)
+    start_fork_server()
+    return LocalCluster(
+        n_workers=n, threads_per_worker=1, processes=True, dashboard_address="127.0.0.1:0",
+        env=env, silence_logs=50, preload=["buccalmass.sweeps.worker"],
+    )
+
+
+class ClusterClient:
+    """Context manager: :meth:`connect` gives a Client on ``scheduler`` or on a new LocalCluster;
+    both are closed on exit."""
+
+    def __init__(self, scheduler: str | None, workers: int | None):
+        self.scheduler, self.workers = scheduler, workers
+        self.cluster = self.client = None
+        self._pool = self._future = None
+
+    def __enter__(self):
+        return self
+
+    def connect_in_background(self) -> None:
+        """Start :meth:`connect` in a thread; :meth:`wait` returns its Client."""
+        from concurrent.futures import ThreadPoolExecutor
+
+        if not self.scheduler:
+            start_fork_server()  # at once, in this thread: the server's preload is the longest step
+        self._pool = ThreadPoolExecutor(1, thread_name_prefix="buccalmass-cluster")
+        self._future = self._pool.submit(self.connect)
+
+    def wait(self):
+        return self._future.result()
+
+    def connect(self):
+        from dask.distributed import Client
+
+        if self.scheduler:
+            try:
+                self.client = Client(self.scheduler, timeout="10s")
+            except (OSError, TimeoutError) as exc:
+                raise InputError(f"--scheduler {self.scheduler}: cannot connect ({exc})") from None
+            if not self.client.scheduler_info().get("workers"):
+                try:
+                    self.client.wait_for_workers(1, timeout=30)
+                except TimeoutError:
+                    raise InputError(f"--scheduler {self.scheduler}: no workers joined within 30 s; start some with `dask worker {self.scheduler}`") from None
+        else:
+            self.cluster = local_cluster(self.workers)
+            self.client = Client(self.cluster)
+        return self.client
+
+    def __exit__(self, *exc):
+        import contextlib
+
+        if self._future is not None:
+            # interrupted while the cluster was starting: let it finish starting, so it can be closed
+            with contextlib.suppress(BaseException):
+                self._future.result()
+            self._pool.shutdown()
+        if self.client is not None:
+            with contextlib.suppress(Exception):
+                self.client.close()
+        if self.cluster is not None:
+            with contextlib.suppress(Exception):
+                self.cluster.close()
+        return False

@@ -38,17 +38,26 @@ def test_members_agree_with_single_closed_loop_runs(tmp_path):
     ctl = load_controller("reduced-swallow")
     for k in range(6):
         x_on, f_i2 = float(ds["controller.x_on"][k]), float(ds["i2_max_force"][k])
-        one = simulate_closed_loop(ctl, Parameters.default().replace(i2_max_force=f_i2), 30.0, thresholds={"x_on": x_on}, summary_only=True)
+        one = simulate_closed_loop(ctl, Parameters.default().replace(i2_max_force=f_i2), 30.0, thresholds={"x_on": x_on})
         assert str(ds.status[k].values) == str(one.status.values)
         # the same compiled run, batched or alone: equal to round-off
         np.testing.assert_allclose(float(ds.peak_protraction_bml[k]), float(one.peak_protraction_bml), rtol=1e-12)
         assert int(ds.n_events[k]) == int(one.n_events)
+        # the behaviour of each cycle, from the single run's own time courses
+        kinds = cycle_table(one).behaviour.to_list()
+        assert [int(ds[f"n_{b}_cycles"][k]) for b in ("bite", "swallow", "rejection")] == [kinds.count(b) for b in ("bite", "swallow", "rejection")]
+        # every complete cycle is counted once: the counts (sampled onsets) add up to n_cycles (event log)
+        assert sum(int(ds[f"n_{b}_cycles"][k]) for b in ("bite", "swallow", "rejection")) == int(ds.n_cycles[k])
     # x_on only: swallows below the boundary, bites above (issue 14's measured boundary: pure
     # swallows up to 0.17 BML, pure bites from 0.245 BML; peaks 0.21 and 0.53 BML, control/report.py)
     peak = ds.peak_protraction_bml.values
     assert np.all(peak[ds["controller.x_on"].values == 0.12] < 0.3)
     assert np.all(peak[ds["controller.x_on"].values == 0.32] > 0.5)
     assert np.all(ds.n_cycles.values >= 2) and np.all(np.isfinite(ds.cycle_period_s.values))
+    # ... and by the paper's criterion per cycle (I1/I3's impulse up to the peak): all swallows, all bites
+    low, high = ds["controller.x_on"].values == 0.12, ds["controller.x_on"].values == 0.32
+    assert np.all(ds.n_swallow_cycles.values[low] == ds.n_cycles.values[low])
+    assert np.all(ds.n_bite_cycles.values[high] == ds.n_cycles.values[high])
 
 
 def test_cycle_periods_from_the_event_log_match_the_sampled_cycles():
@@ -132,3 +141,18 @@ def test_a_closed_loop_sweep_through_the_command_is_the_in_process_store(tmp_pat
     files = lambda store: {str(p.relative_to(store)): p.read_bytes() for p in sorted(store.rglob("*")) if p.is_file()}
     a, b = files(out), files(tmp_path / "here.zarr")
     assert sorted(a) == sorted(b) and all(a[k] == b[k] for k in a)
+
+
+def test_closed_loop_batches_give_the_outputs_of_one_batch(monkeypatch):
+    # members are run CLOSED_LOOP_BATCH at a time (to bound the samples held); the split must not show
+    from buccalmass.sweeps import run
+
+    ctl = load_controller("reduced-swallow")
+    params = [Parameters.default()] * 5
+    thresholds = {"x_on": np.array([0.12, 0.18, 0.2, 0.26, 0.3])}
+    whole = run.solve_closed_loop_members(ctl, None, thresholds, params, 20.0, 1e-3)
+    monkeypatch.setattr(run, "CLOSED_LOOP_BATCH", 2)
+    split = run.solve_closed_loop_members(ctl, None, thresholds, params, 20.0, 1e-3)
+    assert whole.keys() == split.keys() == set(st.CLOSED_LOOP_OUTPUTS)
+    for name in whole:
+        np.testing.assert_array_equal(whole[name], split[name], err_msg=name)

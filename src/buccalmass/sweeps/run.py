@@ -163,7 +163,8 @@ def solve_members(stimuli, params, duration: float, dt: float, form: str, time_c
 def solve_closed_loop_members(controller, load, thresholds: Mapping[str, np.ndarray], params, duration: float, dt: float) -> dict[str, np.ndarray]:
     """Run closed-loop members through :func:`buccalmass.solve.simulate` (the one call of the
     solver for closed-loop sweeps): ``ClosedLoop(controller, load, thresholds)``, quasi-static,
-    summary only, failures as status.
+    failures as status, in batches of :data:`CLOSED_LOOP_BATCH` members whose time courses give
+    the behaviour of every cycle and are then dropped.
 
     Parameters
     ----------
@@ -184,19 +185,49 @@ def solve_closed_loop_members(controller, load, thresholds: Mapping[str, np.ndar
         ``{name: array}`` for :data:`~buccalmass.sweeps.store.CLOSED_LOOP_OUTPUTS`, member first.
     """
     from ..control.cycles import periods_from_events
-    from ..control.spec import ClosedLoop, compile_controller
-    from ..solve import SaveAt, simulate
+    from ..control.spec import compile_controller
 
-    loop = ClosedLoop(controller, load=load, thresholds={k: np.asarray(v, dtype=float) for k, v in thresholds.items()})
-    ds = simulate(loop, list(params), form="quasi-static", duration=duration, save=SaveAt(dt=dt, summary_only=True), on_failure="status")
-    out = {name: np.asarray(ds[name].values) for name in ("status", "message", "peak_protraction_bml", "n_events", "steps", "rhs_evaluations")}
-    out["status"] = out["status"].astype(object)
-    out["message"] = out["message"].astype(object)
+    params = list(params)
+    thresholds = {k: np.asarray(v, dtype=float) for k, v in thresholds.items()}
+    parts = [_closed_loop_batch(controller, load, {k: v[lo:lo + CLOSED_LOOP_BATCH] for k, v in thresholds.items()},
+                                params[lo:lo + CLOSED_LOOP_BATCH], duration, dt)
+             for lo in range(0, len(params), CLOSED_LOOP_BATCH)]
+    out = {name: np.concatenate([p[name] for p in parts]) for name in parts[0] if not name.startswith("event_")}
     cc = compile_controller(controller, load)
-    periods = periods_from_events(cc, ds["event_time_s"].values, ds["event_neuron"].values, ds["event_value"].values, out["n_events"], duration)
+    periods = [p for part in parts for p in periods_from_events(
+        cc, part["event_time_s"], part["event_neuron"], part["event_value"], part["n_events"], duration)]
     out["n_cycles"] = np.array([p.size for p in periods], dtype=np.int64)
     out["cycle_period_s"] = np.array([p[-1] if p.size else np.nan for p in periods])
     out["mean_cycle_period_s"] = np.array([p.mean() if p.size else np.nan for p in periods])
+    return out
+
+
+#: Closed-loop members run with their time courses (for the behaviour of every cycle) in
+#: batches of this many, so that the samples held at once stay small: a 60-s member at the
+#: default 1-ms spacing is 8.3 MB of samples (measured), 16 members about 130 MB.
+CLOSED_LOOP_BATCH = 16
+
+
+def _closed_loop_batch(controller, load, thresholds, params, duration: float, dt: float) -> dict[str, np.ndarray]:
+    """One batch of :func:`solve_closed_loop_members`: the summary, the event log and the number
+    of bite, swallow and rejection cycles of each member (:func:`buccalmass.control.cycles.cycle_table`
+    on its time courses; -1 for a failed member)."""
+    from ..control.cycles import BEHAVIOURS, cycle_table
+    from ..control.spec import ClosedLoop
+    from ..solve import SaveAt, simulate
+
+    loop = ClosedLoop(controller, load=load, thresholds=thresholds)
+    ds = simulate(loop, params, form="quasi-static", duration=duration, save=SaveAt(dt=dt), on_failure="status")
+    out = {name: np.asarray(ds[name].values) for name in
+           ("status", "message", "peak_protraction_bml", "n_events", "steps", "rhs_evaluations", "event_time_s", "event_neuron", "event_value")}
+    out["status"] = out["status"].astype(object)
+    out["message"] = out["message"].astype(object)
+    for behaviour in BEHAVIOURS:
+        out[f"n_{behaviour}_cycles"] = np.full(len(params), -1, dtype=np.int64)
+    for k in np.flatnonzero(out["status"] == "ok"):
+        kinds = cycle_table(ds.isel(member=int(k)))["behaviour"].to_numpy()
+        for behaviour in BEHAVIOURS:
+            out[f"n_{behaviour}_cycles"][k] = int(np.sum(kinds == behaviour))
     return out
 
 

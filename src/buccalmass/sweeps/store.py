@@ -72,6 +72,11 @@ CLOSED_LOOP_OUTPUTS: dict[str, tuple[str, Any, str, str]] = {
     "n_cycles": ("int64", -1, "1", "complete cycles (one onset of the controller's I2 drive to the next, control/cycles.py); -1 where not run"),
     "cycle_period_s": ("float64", np.nan, "s", "period of the last complete cycle (NaN: fewer than one complete cycle)"),
     "mean_cycle_period_s": ("float64", np.nan, "s", "mean period of the complete cycles (NaN: none)"),
+    "n_bite_cycles": ("int64", -1, "1", "complete cycles that were bites (I1/I3's active impulse up to the peak > 0, the paper's "
+                      "criterion; control/cycles.py cycle_table); -1 where not run"),
+    "n_swallow_cycles": ("int64", -1, "1", "complete cycles that were swallows (that impulse < 0); -1 where not run"),
+    "n_rejection_cycles": ("int64", -1, "1", "complete cycles that were rejections (the grasper closed early in protraction, "
+                           "control/cycles.py); -1 where not run"),
     "steps": ("int64", -1, "1", "integration steps (accepted and rejected); -1 where not run"),
     "rhs_evaluations": ("int64", -1, "1", "right-hand-side evaluations; -1 where not run"),
 }
@@ -88,7 +93,7 @@ def _time_courses() -> dict[str, tuple[str, str]]:
 TIME_COURSES: dict[str, tuple[str, str]] = _time_courses()
 #: Attributes that say how a store was made; a rerun must match every one to resume.
 MAKER_KEYS = ("spec", "buccalmass_version", "parameters", "chunk_size", "layout_version")
-LAYOUT_VERSION = 3  # 3: end_equilibrium_bml, end_attractor, final_* (and closed-loop stores)
+LAYOUT_VERSION = 4  # 3: end_equilibrium_bml, end_attractor, final_* (and closed-loop stores); 4: n_*_cycles in closed-loop stores
 
 
 def _open_group(path: Path, mode: str = "r"):

@@ -76,3 +76,52 @@ def test_message_names_what_was_complete(tmp_path):
     out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=60).stdout
     assert out.splitlines() == ["interrupted; nothing written", f"interrupted; kept {tmp_path / 'done.csv'}"]
     assert sorted(p.name for p in tmp_path.iterdir()) == ["done.csv"]
+
+
+def _run_script(body: str) -> list[str]:
+    script = f"import os, signal, sys, time\nsys.path.insert(0, {SRC!r})\n" + textwrap.dedent(body)
+    return subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=60).stdout.splitlines()
+
+
+def test_an_interrupt_during_import_locking_waits_until_it_is_safe():
+    # A signal handled while the main thread is inside importlib's own lock bookkeeping is raised
+    # a few ms later, once outside it (raising there could leave an import lock held for ever,
+    # hanging the next import of another thread: seen as a `sweep` hung on Ctrl-C while its
+    # cluster started in a thread).  Simulated with a frame whose code claims to be importlib's.
+    out = _run_script("""
+        from buccalmass.signals import Interrupted, install_handlers, _raise_interrupted
+        install_handlers()
+        fake = compile("frame = sys._getframe()", "<frozen importlib._bootstrap>", "exec")
+        space = {"sys": sys}
+        exec(fake, space)
+        try:
+            _raise_interrupted(signal.SIGINT, space["frame"])
+            print("held back")
+            time.sleep(2)
+            print("not reached")
+        except Interrupted as exc:
+            print("raised", exc.signal_name)
+    """)
+    assert out == ["held back", "raised SIGINT"]
+
+
+def test_an_interrupt_swallowed_by_a_callback_is_raised_again():
+    # Python swallows an exception raised in a garbage-collector callback (Dask's scheduler
+    # installs one), a __del__ or a weakref callback: before this, a Ctrl-C landing there printed
+    # "Exception ignored ..." and the command ran on to exit 0.
+    out = _run_script("""
+        from buccalmass.signals import Interrupted, install_handlers
+        install_handlers()
+        class Doomed:
+            def __del__(self):
+                os.kill(os.getpid(), signal.SIGINT)  # handled inside __del__: the exception is swallowed
+                time.sleep(0.01)
+        try:
+            Doomed()
+            print("swallowed")
+            time.sleep(2)
+            print("not reached")
+        except Interrupted as exc:
+            print("raised again", exc.exit_code)
+    """)
+    assert out == ["swallowed", "raised again 130"]

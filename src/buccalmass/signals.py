@@ -24,8 +24,10 @@ long sweep) catches :class:`Interrupted` and re-raises it with ``kept=``::
 
 from __future__ import annotations
 
+import _imp
 import contextlib
 import signal
+import sys
 import threading
 from typing import Iterator
 
@@ -84,20 +86,63 @@ def note_written(path) -> None:
     _written.append(str(path))
 
 
+def _in_import_bookkeeping(frame) -> bool:
+    """True while the interrupted code is importlib's own locking (the global import lock held,
+    or the innermost frame inside ``importlib._bootstrap``).
+
+    An exception raised there can leave an import lock taken for ever, and the next import in
+    another thread (e.g. a Dask cluster starting in the background) then waits for ever: the
+    command hung on Ctrl-C instead of exiting 130.  Raising in a module's own top-level code is
+    safe (the import machinery releases its locks on the way out)."""
+    return _imp.lock_held() or (frame is not None and frame.f_code.co_filename.startswith("<frozen importlib"))
+
+
+#: Delay [s] before trying again to raise an interruption that came during import bookkeeping.
+RETRY_S = 0.005
+
+
 def _raise_interrupted(signum, frame) -> None:
-    """First signal: raise :class:`Interrupted`.  A second one while the command cleans up is
-    ignored (so the cleanup finishes); a third ends the process at once (the signal's default)."""
+    """First signal: raise :class:`Interrupted` (a few milliseconds later if it came during
+    import bookkeeping, :func:`_in_import_bookkeeping`).  A second one while the command cleans
+    up is ignored (so the cleanup finishes); a third ends the process at once (the signal's
+    default)."""
     _received.append(signum)
     if len(_received) == 1:
-        raise Interrupted(signum)
+        _raise_when_safe(frame)
     if len(_received) >= 3:
         signal.signal(signum, signal.SIG_DFL)
         signal.raise_signal(signum)
 
 
+def _raise_when_safe(frame) -> None:
+    if _in_import_bookkeeping(frame):
+        signal.setitimer(signal.ITIMER_REAL, RETRY_S)  # -> _retry, in the main thread
+        return
+    raise Interrupted(_received[0])
+
+
+def _retry(_signum, frame) -> None:
+    """SIGALRM: raise the interruption :func:`_raise_interrupted` held back (if any)."""
+    if len(_received) in (1, 2):
+        _raise_when_safe(frame)
+
+
+_previous_unraisablehook = None
+
+
+def _unraisable(unraisable) -> None:
+    """``sys.unraisablehook``: an :class:`Interrupted` raised while Python ran a callback whose
+    exceptions it cannot pass on (a garbage-collector callback such as Dask's GC diagnosis, a
+    ``__del__``, a weakref callback) was swallowed there and the command went on; raise it again,
+    a few milliseconds later, outside that callback.  Everything else goes to the previous hook."""
+    if isinstance(unraisable.exc_value, Interrupted):
+        signal.setitimer(signal.ITIMER_REAL, RETRY_S)  # -> _retry
+        return
+    (_previous_unraisablehook or sys.__unraisablehook__)(unraisable)
+
+
 def install_handlers() -> dict:
     """Make SIGINT and SIGTERM raise :class:`Interrupted` (main thread only; else a no-op).
-
     Returns the previous handlers, for :func:`restore_handlers`.
     """
     if threading.current_thread() is not threading.main_thread():
@@ -107,11 +152,20 @@ def install_handlers() -> dict:
     previous = {}
     for sig in (signal.SIGINT, signal.SIGTERM):
         previous[sig] = signal.signal(sig, _raise_interrupted)
+    previous[signal.SIGALRM] = signal.signal(signal.SIGALRM, _retry)
+    global _previous_unraisablehook
+    if sys.unraisablehook is not _unraisable:
+        _previous_unraisablehook = sys.unraisablehook
+        sys.unraisablehook = _unraisable
     return previous
 
 
 def restore_handlers(previous: dict) -> None:
     """Put back the handlers :func:`install_handlers` replaced."""
+    if signal.SIGALRM in previous:
+        signal.setitimer(signal.ITIMER_REAL, 0)  # a retry still armed
+        if sys.unraisablehook is _unraisable:
+            sys.unraisablehook = _previous_unraisablehook or sys.__unraisablehook__
     for sig, handler in previous.items():
         signal.signal(sig, handler if handler is not None else signal.SIG_DFL)
 

@@ -12,6 +12,7 @@ local cluster's fork server (:func:`start_fork_server`) before it imports anythi
 from __future__ import annotations
 
 import os
+import signal
 import sys
 from pathlib import Path
 
@@ -40,6 +41,7 @@ def start_fork_server() -> None:
     """
     import multiprocessing
     import multiprocessing.forkserver
+    import multiprocessing.resource_tracker
 
     import dask
 
@@ -55,10 +57,20 @@ def start_fork_server() -> None:
         home = str(Path(sys.modules["buccalmass"].__file__).resolve().parents[1])
         saved = os.environ.get("PYTHONPATH")
         os.environ["PYTHONPATH"] = home + (os.pathsep + saved if saved else "")
+        # The server and every worker forked from it are born with SIGINT blocked (a blocked
+        # signal stays blocked across fork and exec): a terminal's Ctrl-C reaches the whole
+        # process group, and this command alone handles it (closes the cluster, exits 130);
+        # without this a Ctrl-C during the server's preload or a worker's start printed their
+        # KeyboardInterrupt tracebacks.  Blocked, not ignored, here: a Ctrl-C in the moment of
+        # the spawn is delivered to this process right after.
+        # (multiprocessing's resource tracker is started first: starting it unblocks SIGINT.)
+        multiprocessing.resource_tracker.ensure_running()
+        old_mask = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
         try:
             # what Process.start() calls first (multiprocessing has no public name for it)
             multiprocessing.forkserver.ensure_running()
         finally:
+            signal.pthread_sigmask(signal.SIG_SETMASK, old_mask)
             if saved is None:
                 del os.environ["PYTHONPATH"]
             else:

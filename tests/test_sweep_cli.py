@@ -340,13 +340,44 @@ def test_ctrl_c_in_a_terminal_is_one_line_and_the_rerun_finishes(spec_file, refe
     assert_same_store(out, reference)
 
 
+def process_group(pgid: int) -> list[int]:
+    out = subprocess.run(["ps", "-e", "-o", "pid=,pgid="], capture_output=True, text=True).stdout
+    return [int(p) for p, g in (line.split() for line in out.splitlines()) if int(g) == pgid and alive(int(p))]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("delay_s", [0.5, 1.5, 2.5])
+def test_ctrl_c_while_the_cluster_starts_is_one_line_and_leaves_nothing(spec_file, tmp_path, delay_s):
+    # A terminal's Ctrl-C (to the whole process group) while the command imports, builds the
+    # design and starts its cluster: the fork server preloading, the scheduler starting in a
+    # thread.  Before the fixes in signals.py and sweeps/cluster.py this could hang (an import
+    # lock left held), print the fork server's KeyboardInterrupt traceback, or be swallowed by
+    # Dask's GC callback ("Exception ignored", exit 0).
+    out = tmp_path / "early.zarr"
+    proc = subprocess.Popen(sweep_cmd(spec_file, out), env=env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True, start_new_session=True)
+    try:
+        time.sleep(delay_s)
+        os.killpg(proc.pid, signal.SIGINT)
+        _, err = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+    assert proc.returncode == 130, err
+    assert not any(s in err for s in ("Traceback", "KeyboardInterrupt", "Exception ignored")), err
+    assert err.strip().splitlines()[-1].startswith("buccalmass: interrupted"), err
+    deadline = time.time() + 30  # the fork server and the workers go with the command
+    while process_group(proc.pid) and time.time() < deadline:
+        time.sleep(0.05)
+    assert not process_group(proc.pid)
+
+
 def _worker_state():
     """Run on a worker: how it came to be (see test_local_workers_are_forked_with_the_engine_loaded)."""
     import numba
 
-    from buccalmass import dopri
-
     import buccalmass
+    from buccalmass import dopri
 
     return {
         "package": buccalmass.__file__,

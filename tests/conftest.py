@@ -1,5 +1,6 @@
 """Shared fixtures: default parameters and the reference runs, computed once per session."""
 
+import numpy as np
 import pytest
 
 from buccalmass.params import Parameters
@@ -19,10 +20,23 @@ def dynamic_runs(params):
 
 
 @pytest.fixture(scope="session")
-def reproduction(tmp_path_factory):
+def reproduction(tmp_path_factory, params, dynamic_runs):
     """``buccalmass reproduce`` once per session: (output folder, summary); reused by the
-    tests of the report and of its parts (Fig 6's behaviour set and sensitivity table)."""
+    tests of the report and of its parts (Fig 6's behaviour set and sensitivity table).
+
+    Its Figs 4-5 step runs the same four protocols as :func:`dynamic_runs` (the default
+    parameters, full form): it is handed that session result instead of solving them a
+    second time; any other call goes to the real function."""
+    from buccalmass.analysis import protocols
     from buccalmass.reproduce import run_reproduction
 
+    real = protocols.dynamic_checks
+
+    def shared(p=None, form="full"):
+        same = form == "full" and np.array_equal((p or params).values, params.values)
+        return dynamic_runs if same else real(p, form)
+
     out = tmp_path_factory.mktemp("reproduce")
-    return out, run_reproduction(out, progress=False)
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(protocols, "dynamic_checks", shared)
+        return out, run_reproduction(out, progress=False)

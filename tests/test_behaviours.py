@@ -281,10 +281,13 @@ def test_fig6(runs):
     assert all(ax.get_legend() is not None for ax in axes[1::2])
 
 
-def test_i2_drive_sensitivity(summary):
-    from buccalmass.analysis.behaviours import i2_drive_sensitivity, sensitivity_lines
+def test_i2_drive_sensitivity(reproduction, summary):
+    from buccalmass.analysis.behaviours import I2_DRIVE_LEVELS_HZ, sensitivity_lines
 
-    table = i2_drive_sensitivity(levels_hz=(10.0, 20.0, 30.0))
+    # the table `reproduce` computed (i2_drive_sensitivity at I2_DRIVE_LEVELS_HZ, 10-30 Hz; session fixture)
+    table = reproduction[1]["fig6_i2_drive_sensitivity"]
+    assert [r["i2_hz"] for r in table["bite"]] == [r["i2_hz"] for r in table["swallow"]] == list(I2_DRIVE_LEVELS_HZ)
+    default = I2_DRIVE_LEVELS_HZ.index(20.0)  # the default set's level (synth.SynthParams: 15-25 Hz)
     bite_means = [r["mean_peak_bml"] for r in table["bite"]]
     assert bite_means == sorted(bite_means)  # a stronger I2 protracts further
     swallow_means = [r["mean_peak_bml"] for r in table["swallow"]]
@@ -292,19 +295,22 @@ def test_i2_drive_sensitivity(summary):
     retracts = [r["i1i3_retracts"] for r in table["swallow"]]
     assert retracts == sorted(retracts, reverse=True)  # ... and carries swallows past the unstable point
     # the default level (20 Hz) through the batch engine gives the reference path's counts
-    assert table["bite"][1]["i1i3_protracts"] == summary["counts"]["bites_i1i3_protracts"]
-    assert table["swallow"][1]["i1i3_retracts"] == summary["counts"]["swallows_i1i3_retracts"]
-    assert table["bite"][1]["mean_peak_bml"] == pytest.approx(summary["peaks"]["bite"]["mean_bml"], rel=1e-3)
+    assert table["bite"][default]["i1i3_protracts"] == summary["counts"]["bites_i1i3_protracts"]
+    assert table["swallow"][default]["i1i3_retracts"] == summary["counts"]["swallows_i1i3_retracts"]
+    assert table["bite"][default]["mean_peak_bml"] == pytest.approx(summary["peaks"]["bite"]["mean_bml"], rel=1e-3)
     text = "\n".join(sensitivity_lines(table))
     assert "20 (default)" in text and "is met at I2 levels" in text
 
 
-def test_swallow_duration_sensitivity():
-    from buccalmass.analysis.behaviours import duration_sensitivity_lines, swallow_duration_sensitivity
+def test_swallow_duration_sensitivity(reproduction):
+    from buccalmass.analysis.behaviours import SWALLOW_DURATION_FACTORS, duration_sensitivity_lines
 
-    rows = swallow_duration_sensitivity(factors=(1.0, 2.0))
+    # the table `reproduce` computed (swallow_duration_sensitivity at SWALLOW_DURATION_FACTORS; session fixture)
+    rows = reproduction[1]["fig6_swallow_duration_sensitivity"]
+    assert [r["factor"] for r in rows] == list(SWALLOW_DURATION_FACTORS)
+    one, two = rows[SWALLOW_DURATION_FACTORS.index(1.0)], rows[SWALLOW_DURATION_FACTORS.index(2.0)]
     # a longer I2 burst at the same rate protracts further and meets I1/I3 further forward
-    assert rows[1]["mean_peak_bml"] > rows[0]["mean_peak_bml"]
-    assert rows[1]["i1i3_retracts"] <= rows[0]["i1i3_retracts"]
-    assert rows[1]["i2_burst_s"][0] == pytest.approx(2 * rows[0]["i2_burst_s"][0], rel=1e-9)  # same draws, scaled
+    assert two["mean_peak_bml"] > one["mean_peak_bml"]
+    assert two["i1i3_retracts"] <= one["i1i3_retracts"]
+    assert two["i2_burst_s"][0] == pytest.approx(2 * one["i2_burst_s"][0], rel=1e-9)  # same draws, scaled
     assert "Closest to the in vivo mean swallow peak" in "\n".join(duration_sensitivity_lines(rows))

@@ -59,23 +59,24 @@ def _inputs(d: Path) -> None:
 IN_A_PROCESS = {"missing-out", "pulses", "reproduce-params", "recording-short-row"}
 
 
-def _in_this_process(argv, cwd: Path) -> tuple[int, str]:
-    """(exit code, stderr) of ``buccalmass ARGV`` run in this process, in folder ``cwd``."""
+def _in_this_process(argv, cwd: Path, *, stdout: bool = False):
+    """(exit code, stderr) of ``buccalmass ARGV`` run in this process, in folder ``cwd``;
+    with ``stdout=True`` (exit code, stderr, stdout)."""
     import contextlib
     import io
 
     from buccalmass.cli import main
 
-    err = io.StringIO()
+    err, out = io.StringIO(), io.StringIO()
     here = os.getcwd()
     os.chdir(cwd)
     try:
-        with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(err), pytest.raises(SystemExit) as info:
+        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err), pytest.raises(SystemExit) as info:
             main(argv)
             raise SystemExit(0)
     finally:
         os.chdir(here)
-    return info.value.code, err.getvalue()
+    return (info.value.code, err.getvalue(), out.getvalue()) if stdout else (info.value.code, err.getvalue())
 
 
 @pytest.fixture(scope="module")
@@ -143,9 +144,11 @@ def test_provenance_after_set(tmp_path):
 def test_provenance_of_folder_outputs(tmp_path):
     import xarray as xr
 
-    proc = _run("bifurcation", "--levels", "0.8", "--set", "i1i3_max_force=0.5", "--out", "bf", cwd=tmp_path)
-    assert proc.returncode == 0, proc.stderr
-    assert "{" not in proc.stdout and "Frozen" not in proc.stdout  # no raw Python repr
+    # in this process (the provenance does not depend on it being a new one; saves a process start)
+    code, err, out = _in_this_process(["bifurcation", "--levels", "0.8", "--set", "i1i3_max_force=0.5", "--out", "bf"], tmp_path,
+                                      stdout=True)
+    assert code == 0, err
+    assert "{" not in out and "Frozen" not in out  # no raw Python repr
     attrs = xr.open_dataset(tmp_path / "bf" / "bifurcation_i1i3.nc").attrs
     assert attrs["parameter_i1i3_max_force"] == 0.5 and "--set i1i3_max_force=0.5" in attrs["command"]
 
@@ -188,9 +191,9 @@ def test_equilibria_text_has_one_labelled_coordinate_per_line():
         assert not ("BML" in line and "mm" in line), line  # displacement and position never mixed
 
 
-def test_params_printed_has_its_own_title():
-    printed = _run("params", "--printed").stdout.splitlines()[0]
-    default = _run("params").stdout.splitlines()[0]
+def test_params_printed_has_its_own_title(tmp_path):
+    printed = _in_this_process(["params", "--printed"], tmp_path, stdout=True)[2].splitlines()[0]
+    default = _in_this_process(["params"], tmp_path, stdout=True)[2].splitlines()[0]
     assert "as printed" in printed and "defaults" in default and printed.strip() != default.strip()
 
 

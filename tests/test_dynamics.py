@@ -138,12 +138,16 @@ def test_quasi_static_velocity_is_the_filippov_force_balance(params, x, act_i2, 
     v = quasi_static_velocity(x, act_i2, act_i1i3, maxwell, p)
     f_plus = net_force(x, 0.0, act_i2, act_i1i3, maxwell, 1.0, p)
     f_minus = net_force(x, 0.0, act_i2, act_i1i3, maxwell, 0.0, p)
+    # the force balance's tolerance [N], also for the signs at rest: a force at rest of the size of
+    # rounding (hypothesis found f- = -5e-324 N at Act_I2 = F_M = 5e-324) moves the sphere by a
+    # velocity that rounds to 0
+    tol = 1e-9 * (abs(f_plus) + abs(f_minus) + 1e-6)
     if v == 0.0:
-        assert f_plus <= 0.0 <= f_minus  # stuck: the branches bracket the muscles' force
+        assert f_plus <= tol and -tol <= f_minus  # stuck: the branches bracket the muscles' force
     else:
         w = 1.0 if v > 0 else 0.0
         assert np.sign(f_plus if v > 0 else f_minus) == np.sign(v)  # it moves the way the force at rest points
-        assert abs(net_force(x, v, act_i2, act_i1i3, maxwell, w, p)) <= 1e-9 * (abs(f_plus) + abs(f_minus) + 1e-6)
+        assert abs(net_force(x, v, act_i2, act_i1i3, maxwell, w, p)) <= tol
 
 
 @settings(max_examples=200, deadline=None)

@@ -65,3 +65,29 @@ def test_bad_grid(bad):
 
 def test_protocol_duration():
     assert TimingProtocol().duration_s == 12.0
+
+
+def test_basin_table_computes_only_the_nodes_it_needs_and_the_same_values(monkeypatch):
+    # the table computed node by node on first use, against the whole table computed up front, on a
+    # 5 x 5 grid (25 find_equilibria); independent derivation: bilinear interpolation of basin_boundary
+    from buccalmass.analysis import timing
+    from buccalmass.analysis.equilibria import basin_boundary
+    from buccalmass.params import Parameters
+
+    p = Parameters.default().record
+    acts = np.linspace(0.0, 1.0, 5)
+    full = np.array([[basin_boundary(a13, p, act_i2=a2) for a13 in acts] for a2 in acts])
+    assert np.isfinite(full).any() and np.isnan(full).any()  # both kinds of node are looked up
+    calls = []
+    monkeypatch.setattr(timing, "basin_boundary", lambda *a, **k: calls.append(a) or basin_boundary(*a, **k))
+    lookup = timing._basin_table(p, n=5)
+    a2, a13 = np.array([0.1, 0.6, 0.999, 0.0]), np.array([0.9, 0.1, 0.95, 0.0])
+    got = lookup(a2, a13)
+    assert len(calls) == 16  # the 4 corners of each of the 4 points, all different cells
+    assert np.array_equal(lookup(a2, a13), got, equal_nan=True) and len(calls) == 16  # nothing computed twice
+    u, v = a2 * 4, a13 * 4
+    i, j = u.astype(int), v.astype(int)
+    fu, fv = u - i, v - j
+    want = ((1 - fu) * (1 - fv) * full[i, j] + fu * (1 - fv) * full[i + 1, j]
+            + (1 - fu) * fv * full[i, j + 1] + fu * fv * full[i + 1, j + 1])
+    np.testing.assert_array_equal(got, want)

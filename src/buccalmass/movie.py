@@ -54,16 +54,16 @@ def reference_lines(params: Parameters) -> list[tuple[str, float, str]]:
     The I1/I3 transition (the ring plane, Fig 4e) and the equilibria at the paper's
     maximal activations (Fig 7b, c): I2 alone and I1/I3 alone.
     """
-    from .analysis.equilibria import equilibria_report, maximal_activations
+    from .analysis.equilibria import equilibria_list, maximal_activations
     from .analysis.protocols import transition_bml
 
     a2, a13 = maximal_activations(params)
     lines = [(f"I1/I3 transition {transition_bml(params):.2f}", transition_bml(params), ":")]
-    for e in equilibria_report(a2, 0.0, params)["equilibria"]:
+    for e in equilibria_list(a2, 0.0, params):
         if e["stability"] in ("stable", "neutral") and e["position_bml"] > 0.05:  # a point, or a zone at its middle
             what = "stable" if e["kind"] == "point" else f"zone {e['lo_bml']:.2f}-{e['hi_bml']:.2f}"
             lines.append((f"I2 max: {what}", e["position_bml"], "-."))
-    for e in equilibria_report(0.0, a13, params)["equilibria"]:
+    for e in equilibria_list(0.0, a13, params):
         if e["kind"] == "point" and e["position_bml"] > 0.05:
             style = "--" if e["stability"] != "stable" else (0, (1, 1))
             lines.append((f"I1/I3 max: {e['stability']} {e['position_bml']:.2f}", e["position_bml"], style))
@@ -117,7 +117,7 @@ def movie_frames(run: xr.Dataset, params: Parameters, times: np.ndarray, *, refe
     """Yield each frame as an (height, width, 3) uint8 array (:class:`~buccalmass.plotting.cutaway.MovieFrame`)."""
     from .plotting.cutaway import CutawayGeometry, MovieFrame
 
-    from .analysis.equilibria import equilibria_report
+    from .analysis.equilibria import equilibria_list
 
     frame = MovieFrame(run, CutawayGeometry.from_params(params), references, title, dpi=dpi)
     time_s = run["time"].values
@@ -126,7 +126,7 @@ def movie_frames(run: xr.Dataset, params: Parameters, times: np.ndarray, *, refe
         # the equilibria at the activations of this moment (where the sphere would settle if they were held)
         a2 = min(max(float(np.interp(t, time_s, act_i2)), 0.0), 1.0)
         a13 = min(max(float(np.interp(t, time_s, act_i1i3)), 0.0), 1.0)
-        frame.draw(float(t), equilibria_report(a2, a13, params)["equilibria"])
+        frame.draw(float(t), equilibria_list(a2, a13, params))
         yield frame.rgb()
 
 

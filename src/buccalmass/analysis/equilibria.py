@@ -64,7 +64,7 @@ from scipy.optimize import brentq
 from ..dynamics import S_A_I1I3, S_A_I2, S_FM, S_X, net_force, quasi_static_velocity
 from ..errors import InputError, SolverError
 from ..forces import axial_forces
-from ..hinge import maxwell_damping, maxwell_stiffness
+from ..hinge import hinge_force, maxwell_damping, maxwell_stiffness
 from ..params import Parameters
 from .static import MAXIMAL_STIMULATION_HZ, MAXIMAL_STIMULATION_S, activation_after
 
@@ -77,6 +77,7 @@ __all__ = [
     "branch_forces",
     "linearise",
     "find_equilibria",
+    "equilibria_list",
     "settle",
     "settle_many",
     "constant_activation_run",
@@ -131,10 +132,15 @@ def maximal_activations(params: Parameters | None = None) -> tuple[float, float]
 
 @njit(cache=True)
 def _branch_forces(xs, act_i2, act_i1i3, p):
+    """:func:`net_force` at rest, F_M = 0, on both branches: the muscles' forces do not depend
+    on the hinge's branch, so they are computed once per position and only the hinge twice
+    (the same sums as net_force, in the same order: bitwise the same values, half the work)."""
     out = np.empty((xs.size, 2))
     for i in range(xs.size):
-        out[i, 0] = net_force(xs[i], 0.0, act_i2, act_i1i3, 0.0, 1.0, p)
-        out[i, 1] = net_force(xs[i], 0.0, act_i2, act_i1i3, 0.0, 0.0, p)
+        f_i2, f_i1i3, f_plus, _, _, _ = axial_forces(xs[i], 0.0, act_i2, act_i1i3, 0.0, 1.0, p)
+        f_minus = hinge_force(xs[i] - p.hinge_zero_position, 0.0, 0.0, 0.0, p)  # the hinge term of axial_forces, w = 0
+        out[i, 0] = f_i2 + f_i1i3 + f_plus
+        out[i, 1] = f_i2 + f_i1i3 + f_minus
     return out
 
 
@@ -606,21 +612,9 @@ def _complex_list(values):
     return [[float(np.real(v)), float(np.imag(v))] for v in values]
 
 
-def equilibria_report(act_i2: float, act_i1i3: float, params=None) -> dict:
-    """Every equilibrium at constant activations, JSON-ready (``buccalmass equilibria``).
-
-    Returns
-    -------
-    dict
-        ``act_i2``, ``act_i1i3`` [-]; ``buccal_mass_length_m``, ``rest_position_m``
-        [m]; ``range_bml``; ``reached_from_rest_bml`` (where a run from rest at these
-        activations settles, :func:`settle`) [BML]; ``equilibria``: list (posterior to anterior) of
-        {``kind``, ``stability``, ``position_bml`` (midpoint), ``lo_bml``,
-        ``hi_bml``, ``position_m``, ``lo_m``, ``hi_m``, ``edges``: [{``side``,
-        ``branch``, ``x_bml``, ``force_slope_n_per_m``, ``eigenvalues_per_s``
-        ([re, im] pairs, full form), ``eigenvalues_quasi_static_per_s``,
-        ``attracting``}]}.
-    """
+def equilibria_list(act_i2: float, act_i1i3: float, params=None) -> list[dict]:
+    """The ``equilibria`` entry of :func:`equilibria_report` alone (no run from rest): what a movie
+    frame draws (:func:`buccalmass.movie.movie_frames`)."""
     p = _values(params)
     eq = find_equilibria(act_i2, act_i1i3, p)
     out = []
@@ -648,6 +642,26 @@ def equilibria_report(act_i2: float, act_i1i3: float, params=None) -> dict:
             "hi_m": e.hi_m,
             "edges": edges,
         })
+    return out
+
+
+def equilibria_report(act_i2: float, act_i1i3: float, params=None) -> dict:
+    """Every equilibrium at constant activations, JSON-ready (``buccalmass equilibria``).
+
+    Returns
+    -------
+    dict
+        ``act_i2``, ``act_i1i3`` [-]; ``buccal_mass_length_m``, ``rest_position_m``
+        [m]; ``range_bml``; ``reached_from_rest_bml`` (where a run from rest at these
+        activations settles, :func:`settle`) [BML]; ``equilibria``: list (posterior to anterior) of
+        {``kind``, ``stability``, ``position_bml`` (midpoint), ``lo_bml``,
+        ``hi_bml``, ``position_m``, ``lo_m``, ``hi_m``, ``edges``: [{``side``,
+        ``branch``, ``x_bml``, ``force_slope_n_per_m``, ``eigenvalues_per_s``
+        ([re, im] pairs, full form), ``eigenvalues_quasi_static_per_s``,
+        ``attracting``}]}.
+    """
+    p = _values(params)
+    out = equilibria_list(act_i2, act_i1i3, p)
     return {
         "act_i2": float(act_i2),
         "act_i1i3": float(act_i1i3),

@@ -145,14 +145,24 @@ def _basin_table(p, n: int = 41):
 
     Returns a function (act_i2 array, act_i1i3 array) -> x_u array, NaN where there
     is no unstable equilibrium between two attracting sets (at any of the 4 corners).
+    A grid node is computed (:func:`basin_boundary`) the first time a lookup needs it:
+    a map touches fewer than half of the 41 x 41 nodes (I2's activation never comes
+    near 1 in the protocol's 4-s burst), and each node costs a :func:`find_equilibria`.
     """
     acts = np.linspace(0.0, 1.0, n)
-    tab = np.array([[basin_boundary(a13, p, act_i2=a2) for a13 in acts] for a2 in acts])
+    tab = np.full((n, n), np.nan)
+    done = np.zeros((n, n), dtype=bool)
 
     def lookup(a2, a13):
         u = np.clip(np.asarray(a2) * (n - 1), 0, n - 1 - 1e-9)
         v = np.clip(np.asarray(a13) * (n - 1), 0, n - 1 - 1e-9)
         i, j = u.astype(int), v.astype(int)
+        need = np.zeros((n, n), dtype=bool)
+        for di, dj in ((0, 0), (1, 0), (0, 1), (1, 1)):
+            need[i + di, j + dj] = True
+        for r, c in zip(*np.nonzero(need & ~done)):
+            tab[r, c] = basin_boundary(acts[c], p, act_i2=acts[r])
+            done[r, c] = True
         fu, fv = u - i, v - j
         return ((1 - fu) * (1 - fv) * tab[i, j] + fu * (1 - fv) * tab[i + 1, j]
                 + (1 - fu) * fv * tab[i, j + 1] + fu * fv * tab[i + 1, j + 1])

@@ -34,7 +34,7 @@ import math
 import numpy as np
 from numba import njit
 
-from .forces import axial_forces, i1i3_active_axial_force, kinematics, muscle_axial_force_slope, muscle_axial_forces, muscle_state
+from .forces import axial_forces, i1i3_active_axial_force, muscle_axial_force_slope, muscle_axial_forces, muscle_state
 from .hinge import hinge_elastic_force, maxwell_force_rate, protraction_weight
 from .muscle import activation_input, activation_rate, active_fraction
 
@@ -330,21 +330,21 @@ def sample_outputs(states, full: bool, p):
         act_i2 = active_fraction(y[S_A_I2], a0)
         act_i1i3 = active_fraction(y[S_A_I1I3], a0)
         w = protraction_weight(v, p.hinge_switch_velocity if full else 0.0)
-        yy, r, _, _, _, _, l_i2, l_i1i3 = kinematics(y[S_X], p)
+        state = muscle_state(y[S_X], act_i2, act_i1i3, p)  # its geometry is kinematics(x): no second call
         f_i2, f_i1i3, f_hinge, _, _, _ = axial_forces(y[S_X], v, act_i2, act_i1i3, y[S_FM], w, p)
         if not full and v == 0.0:
             # stuck in the Filippov zone: the hinge supplies whatever force holds the sphere,
             # between its retraction- and protraction-branch values
             f_hinge = -(f_i2 + f_i1i3)
         out[i, 0] = v
-        out[i, 1] = yy
-        out[i, 2] = r
+        out[i, 1] = state.y
+        out[i, 2] = state.r
         out[i, 3] = act_i2
         out[i, 4] = act_i1i3
         out[i, 5] = f_i2
         out[i, 6] = f_i1i3
         out[i, 7] = f_hinge
-        out[i, 8] = l_i2
-        out[i, 9] = l_i1i3
-        out[i, 10] = i1i3_active_axial_force(muscle_state(y[S_X], act_i2, act_i1i3, p), v, p)
+        out[i, 8] = state.l_i2
+        out[i, 9] = state.l_i1i3
+        out[i, 10] = i1i3_active_axial_force(state, v, p)
     return out

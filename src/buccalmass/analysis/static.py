@@ -133,6 +133,30 @@ def _ramp_force(x_m, speed, p, substeps):
     return out
 
 
+@njit(cache=True)
+def _static_columns(x, speeds, p):
+    """The per-position columns of :func:`static_curves`, in one compiled loop (called from
+    Python point by point they cost ~10 us each, and the calibration draws 27 curves of 2,001 points):
+    rows l_I2/L_opt, LT_I2, MA_I2, l_I1I3/L_opt, LT_I1I3, MA_I1I3 [-] over ``x`` [m], and the
+    steady hinge resistance [N] over (x, ``speeds`` [m/s])."""
+    g1, g2, g3, g4 = p.length_tension_g1, p.length_tension_g2, p.length_tension_g3, p.length_tension_g4
+    n = x.size
+    cols = np.empty((6, n))
+    hinge = np.empty((n, speeds.size))
+    for i in range(n):
+        xi = x[i]
+        y, _, _, _, phi, _, l2, l13 = kinematics(xi, p)
+        cols[0, i] = l2
+        cols[1, i] = length_tension(l2, g1, g2, g3, g4)
+        cols[2, i] = i2_mechanical_advantage(xi, y, phi)
+        cols[3, i] = l13
+        cols[4, i] = length_tension(l13, g1, g2, g3, g4)
+        cols[5, i] = i1i3_mechanical_advantage(xi, y)
+        for j in range(speeds.size):
+            hinge[i, j] = -hinge_steady_force(xi - p.hinge_zero_position, speeds[j], 1.0, p)
+    return cols, hinge
+
+
 def static_curves(
     params: Parameters | None = None,
     x_bml: np.ndarray | None = None,
@@ -171,18 +195,8 @@ def static_curves(
     x_bml = np.asarray(x_bml, dtype=float)
     bml = p.buccal_mass_length
     x = p.rest_position + x_bml * bml
-    g = [p.length_tension_g1, p.length_tension_g2, p.length_tension_g3, p.length_tension_g4]
-    n = x.size
-    cols = {k: np.empty(n) for k in ("l2", "lt2", "ma2", "l13", "lt13", "ma13")}
-    hinge = np.empty((n, len(FIG4_HINGE_SPEEDS)))
-    for i, xi in enumerate(x):
-        y, _, _, _, phi, _, cols["l2"][i], cols["l13"][i] = kinematics(xi, p)
-        cols["lt2"][i] = length_tension(cols["l2"][i], *g)
-        cols["ma2"][i] = i2_mechanical_advantage(xi, y, phi)
-        cols["lt13"][i] = length_tension(cols["l13"][i], *g)
-        cols["ma13"][i] = i1i3_mechanical_advantage(xi, y)
-        for j, speed in enumerate(FIG4_HINGE_SPEEDS):
-            hinge[i, j] = -hinge_steady_force(xi - p.hinge_zero_position, speed, 1.0, p)
+    columns, hinge = _static_columns(x, np.array(FIG4_HINGE_SPEEDS), p)
+    cols = dict(zip(("l2", "lt2", "ma2", "l13", "lt13", "ma13"), columns))
     ramp = np.stack([hinge_ramp_force(x, speed, params) for speed in FIG4_HINGE_SPEEDS], axis=1)
     act_i2 = activation_after(stimulation_hz, stimulation_s, p, "i2")
     act_i1i3 = activation_after(stimulation_hz, stimulation_s, p, "i1i3")

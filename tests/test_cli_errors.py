@@ -55,8 +55,10 @@ def _inputs(d: Path) -> None:
     (d / "rec1k.csv").write_text("time_s,I2_EMG,BN2_ENG\n" + rows + "\n")
 
 
-#: Cases also run as real processes (`python -m buccalmass`): the contract holds outside pytest too.
-IN_A_PROCESS = {"missing-out", "pulses", "reproduce-params", "recording-short-row"}
+#: Cases also run as real processes (`python -m buccalmass`): the contract holds outside pytest too
+#: (typer's own usage error, and a parse error that must not leave the --out folder it names behind;
+#: each process costs ~1.5 s of imports, the other cases check the same contract in this process).
+IN_A_PROCESS = {"missing-out", "pulses"}
 
 
 def _in_this_process(argv, cwd: Path, *, stdout: bool = False):

@@ -91,7 +91,8 @@ def test_long_time_limit_is_the_static_equilibrium(params):
     p = params.record
     act = activation_after(20.0, 1e4, p, "i2")  # steady-state Act at 20 Hz
     x_eq = brentq(lambda x: net_force(x, 0.0, act, 0.0, 0.0, 1.0, p), -2e-3, 6e-3, xtol=1e-14)
-    run = simulate(parse_pulses("i2=20@0-300"), params, **QS, save=SaveAt(dt=0.1))
+    # the compiled solver (the quasi-static form's default; 300 s with SciPy's DOP853 take ~1.5 s)
+    run = simulate(parse_pulses("i2=20@0-300"), params, form="quasi-static", save=SaveAt(dt=0.1))
     assert float(run.x_m[-1]) == pytest.approx(x_eq, abs=1e-7)
     assert abs(float(run.v_m_s[-1])) < 1e-9
 

@@ -29,8 +29,12 @@ def test_full_and_quasi_static_forms_agree_on_the_protocols(dynamic_runs):
         assert float(run.integration_error_bml) < 1e-4
 
 
-def test_i1i3_activation_properties(params):
-    props = i1i3_activation_properties(params)
+@pytest.fixture(scope="module")
+def props(params):
+    return i1i3_activation_properties(params)  # bisections of eq 6b: once for the module
+
+
+def test_i1i3_activation_properties(props):
     assert props["threshold_hz"] == pytest.approx(5.0, abs=0.01)  # paper §2.6
     assert props["relaxation_time_s"] == pytest.approx(2.45, rel=0.1)  # paper §2.6: tau = 2.45 s
     # paper §2.6: "to allow I3 to relax as quickly as an unstimulated I2" (10 %: our tolerance)
@@ -48,8 +52,7 @@ def _closed_form_latency(a_rest):
     return np.log((a_ss - a_rest) / (a_ss - 0.165)) / k
 
 
-def test_latency_closed_form(params):
-    props = i1i3_activation_properties(params)
+def test_latency_closed_form(props):
     assert props["latency_s"] == pytest.approx(_closed_form_latency(0.0), rel=1e-6)  # rest state a = 0
     assert props["latency_from_eq6b_bound_s"] == pytest.approx(_closed_form_latency(-0.165), rel=1e-6)
     assert _closed_form_latency(0.0) == pytest.approx(0.437, abs=1e-3)

@@ -294,8 +294,9 @@ def _summary(raw: RawSolution, problem: Problem, courses) -> dict:
     if courses is not None:
         t = problem.time
         for b in range(n):
+            # a contiguous row: protraction_summary is compiled for C arrays only once (not again for strided ones)
             out["peak_protraction_bml"][b], out["peak_time_s"][b], out["i1i3_protraction_impulse_ns"][b] = protraction_summary(
-                t, courses["x_bml"][b], courses["f_i1i3_n"][b])
+                t, courses["x_bml"][b], np.ascontiguousarray(courses["f_i1i3_n"][b]))
             if "i1i3_active_impulse_ns" not in quad:
                 out["i1i3_active_impulse_ns"][b], out["i1i3_active_time_s"][b] = active_summary(
                     t, courses["a_i1i3"][b] - problem.P[b].activation_offset, courses["f_i1i3_active_n"][b])

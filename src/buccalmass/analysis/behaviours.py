@@ -273,8 +273,8 @@ def _simulate_members(stimuli: Sequence, params: Parameters | None, form: str, d
     out = []
     for b, d in enumerate(durations):
         part = _cut_at(ds.isel(member=b), d)
-        t = part["time"].values
-        peak, peak_t, impulse = protraction_summary(t, part["x_bml"].values, part["f_i1i3_n"].values)
+        t = np.array(part["time"].values)  # a writable copy of the (read-only) index: one compiled protraction_summary
+        peak, peak_t, impulse = protraction_summary(t, part["x_bml"].values, np.ascontiguousarray(part["f_i1i3_n"].values))
         active, active_t = active_summary(t, part["a_i1i3"].values - a0, part["f_i1i3_active_n"].values)
         part = part.assign(
             peak_protraction_bml=((), float(peak), part["peak_protraction_bml"].attrs),

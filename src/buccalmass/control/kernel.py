@@ -262,14 +262,12 @@ def run_batch(P, Y0, neuron_init, comp_signal, comp_arg, comp_sign, THR_ON, THR_
     """:func:`_member` over the rows of ``P`` (parameters), ``THR_ON``/``THR_OFF`` (thresholds) in parallel."""
     nb = P.shape[0]
     for b in prange(nb):
-        if summary_only:
-            _member(P[b], Y0[b], neuron_init, comp_signal, comp_arg, comp_sign, THR_ON[b], THR_OFF[b], terms, term_owner, input_times,
-                    input_values, motor, load_kind, lp, load_neuron, grasp_tau, stall_time, duration, t_out, rtol, atol, max_steps,
-                    True, states[0], drive[0], ev_t[b], ev_n[b], ev_v[b], info[b])
-        else:
-            _member(P[b], Y0[b], neuron_init, comp_signal, comp_arg, comp_sign, THR_ON[b], THR_OFF[b], terms, term_owner, input_times,
-                    input_values, motor, load_kind, lp, load_neuron, grasp_tau, stall_time, duration, t_out, rtol, atol, max_steps,
-                    False, states[b], drive[b], ev_t[b], ev_n[b], ev_v[b], info[b])
+        # summary_only as a run-time flag (as in dopri.run_members), not a literal per branch: one
+        # compiled _member instead of two (about 15 s less compiling on 2 cores), the same arithmetic
+        _member(P[b], Y0[b], neuron_init, comp_signal, comp_arg, comp_sign, THR_ON[b], THR_OFF[b], terms, term_owner, input_times,
+                input_values, motor, load_kind, lp, load_neuron, grasp_tau, stall_time, duration, t_out, rtol, atol, max_steps,
+                summary_only, states[0] if summary_only else states[b], drive[0] if summary_only else drive[b], ev_t[b], ev_n[b],
+                ev_v[b], info[b])
 
 
 @njit(cache=True, parallel=True)

@@ -267,7 +267,9 @@ class DormandPrince:
 
         n, t_out = problem.n, problem.time
         full = not problem.summary_only
-        states = np.empty((n, t_out.size, N_STATE)) if full else np.empty((1, 1, N_STATE))
+        # NaN, as in _Scipy.solve: the samples a failed member never reaches stay NaN (np.empty left
+        # whatever was in memory there, which could overflow in the derived outputs: a flaky warning)
+        states = np.full((n, t_out.size, N_STATE) if full else (1, 1, N_STATE), np.nan)
         works = np.empty((n, 2, dopri.N_WORK))
         carries = np.empty((n, dopri.N_CARRY))
         atol = self._atol(problem)
@@ -332,7 +334,7 @@ class DormandPrince:
         b, t_out = member, problem.time
         inputs = (problem.edges[b].copy(), problem.f_i2[b].copy(), problem.f_i1i3[b].copy())
         n_seg = int(problem.n_seg[b])
-        states = np.empty((1, t_out.size, N_STATE))
+        states = np.full((1, t_out.size, N_STATE), np.nan)  # unreached samples NaN (as in solve)
         works = np.empty((1, 2, dopri.N_WORK))
         carry = dopri.new_carry(works[0], problem.y0[b])
         watch = np.array([float(event[0]), float(event[1]), float(event[2])])

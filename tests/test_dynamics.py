@@ -91,7 +91,8 @@ def test_long_time_limit_is_the_static_equilibrium(params):
     p = params.record
     act = activation_after(20.0, 1e4, p, "i2")  # steady-state Act at 20 Hz
     x_eq = brentq(lambda x: net_force(x, 0.0, act, 0.0, 0.0, 1.0, p), -2e-3, 6e-3, xtol=1e-14)
-    run = simulate(parse_pulses("i2=20@0-300"), params, **QS, save=SaveAt(dt=0.1))
+    # the compiled solver (the quasi-static form's default; 300 s with SciPy's DOP853 take ~1.5 s)
+    run = simulate(parse_pulses("i2=20@0-300"), params, form="quasi-static", save=SaveAt(dt=0.1))
     assert float(run.x_m[-1]) == pytest.approx(x_eq, abs=1e-7)
     assert abs(float(run.v_m_s[-1])) < 1e-9
 
@@ -138,12 +139,16 @@ def test_quasi_static_velocity_is_the_filippov_force_balance(params, x, act_i2, 
     v = quasi_static_velocity(x, act_i2, act_i1i3, maxwell, p)
     f_plus = net_force(x, 0.0, act_i2, act_i1i3, maxwell, 1.0, p)
     f_minus = net_force(x, 0.0, act_i2, act_i1i3, maxwell, 0.0, p)
+    # the force balance's tolerance [N], also for the signs at rest: a force at rest of the size of
+    # rounding (hypothesis found f- = -5e-324 N at Act_I2 = F_M = 5e-324) moves the sphere by a
+    # velocity that rounds to 0
+    tol = 1e-9 * (abs(f_plus) + abs(f_minus) + 1e-6)
     if v == 0.0:
-        assert f_plus <= 0.0 <= f_minus  # stuck: the branches bracket the muscles' force
+        assert f_plus <= tol and -tol <= f_minus  # stuck: the branches bracket the muscles' force
     else:
         w = 1.0 if v > 0 else 0.0
         assert np.sign(f_plus if v > 0 else f_minus) == np.sign(v)  # it moves the way the force at rest points
-        assert abs(net_force(x, v, act_i2, act_i1i3, maxwell, w, p)) <= 1e-9 * (abs(f_plus) + abs(f_minus) + 1e-6)
+        assert abs(net_force(x, v, act_i2, act_i1i3, maxwell, w, p)) <= tol
 
 
 @settings(max_examples=200, deadline=None)

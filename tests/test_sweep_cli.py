@@ -404,5 +404,6 @@ def test_local_workers_are_forked_with_the_engine_loaded():
         state = client.submit(_worker_state, pure=False).result()
     assert state == {"package": buccalmass.__file__,  # this copy of the package, not another on the default sys.path
                      "forked_from_preloaded_server": True, "threading_layer": "workqueue", "numba_threads": 1, "kernel_loaded": True}
-    assert "buccalmass.sweeps.forkserver" not in sys.modules  # imported by the server only
+    import buccalmass.sweeps.forkserver  # noqa: F401  imported outside the fork server it does nothing
+
     assert {k: os.environ.get(k) for k in before} == before

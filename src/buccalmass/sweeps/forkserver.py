@@ -14,15 +14,32 @@ Two numba settings are fixed here, before numba is imported, because they cannot
 
 Only this server process and the workers forked from it see these settings; the command's own
 process (and a cluster of your own) keep theirs.
+
+Imported anywhere else (documentation tools, ``pytest --doctest-modules``) it does nothing.
 """
 
 from __future__ import annotations
 
 import os
+import sys
 
-os.environ["NUMBA_NUM_THREADS"] = "1"
-os.environ["NUMBA_THREADING_LAYER"] = "workqueue"
 
-from .worker import warm_up  # noqa: E402  (after the settings above)
+def _in_fork_server() -> bool:
+    """True while multiprocessing's fork server imports its preload (``forkserver.main``)."""
+    import multiprocessing.forkserver
 
-warm_up()
+    frame = sys._getframe(1)
+    while frame is not None:
+        if frame.f_code is multiprocessing.forkserver.main.__code__:
+            return True
+        frame = frame.f_back
+    return False
+
+
+if _in_fork_server():
+    os.environ["NUMBA_NUM_THREADS"] = "1"
+    os.environ["NUMBA_THREADING_LAYER"] = "workqueue"
+
+    from .worker import warm_up
+
+    warm_up()

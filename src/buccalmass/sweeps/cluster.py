@@ -104,9 +104,12 @@ class ClusterClient:
         return self
 
     def connect_in_background(self) -> None:
-        """Start :meth:`connect` in a thread; :meth:`wait` returns its Client."""
+        """Start :meth:`connect` in a thread (once; a second call does nothing); :meth:`wait`
+        returns its Client."""
         from concurrent.futures import ThreadPoolExecutor
 
+        if self._future is not None:
+            return
         if not self.scheduler:
             start_fork_server()  # at once, in this thread: the server's preload is the longest step
         self._pool = ThreadPoolExecutor(1, thread_name_prefix="buccalmass-cluster")

@@ -429,8 +429,7 @@ def run_sweep(
                 st.create_store(out, plan.table, _factor_attrs(plan.spec), plan.attrs, plan.job.chunk_size, plan.times, _outputs(plan.spec))
         else:
             # the cluster starts (workers load the engine) while the client writes the skeleton
-            if cluster._future is None:
-                cluster.connect_in_background()
+            cluster.connect_in_background()  # unless started already
             if plan.existing is None:
                 st.create_store(out, plan.table, _factor_attrs(plan.spec), plan.attrs, plan.job.chunk_size, plan.times, _outputs(plan.spec))
             client = cluster.wait()

@@ -224,12 +224,18 @@ def _cached_group(path: Path, key: str):
     """The store opened for writing, once per worker process and store (``key``: the store's
     spec digest, so a store replaced with --overwrite is opened afresh).  Only chunk files change
     during a sweep, never the metadata, so the opened group stays valid."""
+    return _per_store(_GROUPS, path, key, lambda: _open_group(path, mode="r+"))
+
+
+def _per_store(cache: dict, path: Path, key: str, make):
+    """``cache``'s entry for the store at ``path`` with spec digest ``key``, made by ``make()`` the
+    first time; a worker keeps at most 9 stores' entries (then forgets them all)."""
     k = (str(path), key)
-    if k not in _GROUPS:
-        if len(_GROUPS) > 8:
-            _GROUPS.clear()
-        _GROUPS[k] = _open_group(path, mode="r+")
-    return _GROUPS[k]
+    if k not in cache:
+        if len(cache) > 8:
+            cache.clear()
+        cache[k] = make()
+    return cache[k]
 
 
 _ASYNC_ARRAYS: dict[tuple[str, str], dict[str, Any]] = {}
@@ -240,12 +246,7 @@ async def _write_all(path: Path, key: str, lo: int, hi: int, outputs: Mapping[st
 
     import zarr.api.asynchronous as zarr_async
 
-    k = (str(path), key)
-    if k not in _ASYNC_ARRAYS:
-        if len(_ASYNC_ARRAYS) > 8:
-            _ASYNC_ARRAYS.clear()
-        _ASYNC_ARRAYS[k] = {}
-    arrays = _ASYNC_ARRAYS[k]
+    arrays = _per_store(_ASYNC_ARRAYS, path, key, dict)
     missing = [name for name in outputs if name not in arrays]
     if missing:
         group = await zarr_async.open_group(store=str(path), mode="r+", zarr_format=3)

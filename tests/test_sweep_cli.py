@@ -335,6 +335,9 @@ def test_ctrl_c_in_a_terminal_is_one_line_and_the_rerun_finishes(spec_file, refe
     assert "Traceback" not in err and "KeyboardInterrupt" not in err, err
     assert err.strip().splitlines()[-1].startswith("buccalmass: interrupted"), err
     assert_gone(kids)
+    # the line's count is a lower bound: chunks running at the interrupt may have finished since
+    kept = int(err.split("kept at least ")[1].split(" of ")[0])
+    assert 1 <= kept <= n_done(out)
     r = run(sweep_cmd(spec_file, out))
     assert r.returncode == 0, r.stderr
     assert_same_store(out, reference)

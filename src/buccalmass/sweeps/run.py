@@ -456,8 +456,9 @@ def run_sweep(
                 if bar is not None:
                     bar[0].update(bar[1], completed=computed)
         except Interrupted as exc:  # the chunks marked done are kept on purpose: the rerun finishes
+            # at least: a task already running on a worker still writes its chunk while the cluster closes
             kept = int(st.done_chunks(out).sum())
-            raise exc.keeping(f"{kept} of {plan.n_chunks} chunks in {out}; run the same command again to finish") from None
+            raise exc.keeping(f"at least {kept} of {plan.n_chunks} chunks in {out}; run the same command again to finish") from None
         finally:
             if bar is not None:
                 bar[0].stop()

@@ -125,3 +125,77 @@ def test_an_interrupt_swallowed_by_a_callback_is_raised_again():
             print("raised again", exc.exit_code)
     """)
     assert out == ["swallowed", "raised again 130"]
+
+
+def test_an_interrupt_swallowed_by_library_code_is_raised_again():
+    # Raised once, an interruption can still be discarded on its way out (a library's `except
+    # BaseException: pass`, C code dropping a callback's exception): before the watch, SIGTERM
+    # during numba's first compilation was lost that way and `simulate` ran on to write its output
+    # and exit 0 (seen in CI as test_cli_interrupts failing).  The watch raises it again.
+    out = _run_script("""
+        from buccalmass.signals import Interrupted, install_handlers
+        install_handlers()
+        try:
+            try:
+                os.kill(os.getpid(), signal.SIGTERM)
+                time.sleep(0.01)
+            except BaseException:
+                pass  # a library swallows it
+            print("swallowed")
+            start = time.monotonic()
+            while time.monotonic() - start < 5:  # the command's work goes on
+                sum(range(1000))
+            print("not reached")
+        except Interrupted as exc:
+            print("raised again", exc.exit_code, time.monotonic() - start < 1)
+    """)
+    assert out == ["swallowed", "raised again 143 True"]  # True: within 1 s (the watch: every 0.1 s)
+
+
+def test_cleanup_of_an_interruption_is_not_cut_short_by_the_watch():
+    # While the interruption is being handled (an except or finally block on its way out), the
+    # watch leaves it alone: a 0.5-s cleanup (5 watch intervals) finishes.
+    out = _run_script("""
+        from buccalmass.signals import Interrupted, install_handlers
+        install_handlers()
+        try:
+            try:
+                os.kill(os.getpid(), signal.SIGINT)
+                time.sleep(1)
+            finally:
+                start = time.monotonic()
+                while time.monotonic() - start < 0.5:
+                    sum(range(1000))
+                print("cleanup finished")
+        except Interrupted as exc:
+            print("reported", exc.exit_code)
+    """)
+    assert out == ["cleanup finished", "reported 130"]
+
+
+def test_an_interrupt_wrapped_in_another_exception_is_reported_as_the_interrupt(monkeypatch, capsys):
+    # e.g. a library's `raise LibraryError(...) from exc`, or SystemError from C code whose Python
+    # callback was interrupted: the command line still says "interrupted" and exits 143, not
+    # "internal error" and 1 (what CI saw once from a SIGTERM during numba's first compilation).
+    import signal
+
+    import pytest
+
+    from buccalmass import params
+    from buccalmass.cli import main
+    from buccalmass.signals import Interrupted, interruption_in
+
+    def wrapped(*_args, **_kwargs):
+        try:
+            raise Interrupted(signal.SIGTERM)
+        except Interrupted as exc:
+            raise RuntimeError("a library's own error") from exc
+
+    monkeypatch.setattr(params.Parameters, "default", wrapped)
+    with pytest.raises(SystemExit) as stop:
+        main(["params", "--json"])
+    assert stop.value.code == 143
+    assert capsys.readouterr().err == "buccalmass: interrupted; nothing written\n"
+    plain = ValueError("not an interruption")
+    plain.__context__ = KeyError("nor this")
+    assert interruption_in(plain) is None

@@ -2,12 +2,16 @@
 
 import sys
 
-from .signals import Interrupted, install_handlers
+from .signals import acknowledge, install_handlers, interruption_in
 
 install_handlers()  # before the imports below (~1 s): Ctrl-C then is one line and 130 too
 try:
     from .cli import main
-except Interrupted as exc:
+except BaseException as caught:
+    exc = interruption_in(caught)
+    if exc is None:
+        raise
+    acknowledge()
     print(f"buccalmass: {exc.message()}", file=sys.stderr)
     sys.exit(exc.exit_code)
 

@@ -496,17 +496,22 @@ def _skip_exit_collection() -> None:
 
 def _run(args: List[str]) -> None:
     from .provenance import set_command_line
-    from .signals import EXIT_SIGINT, Interrupted
+    from .signals import EXIT_SIGINT, Interrupted, acknowledge, interruption_in
 
     _one_line_warnings()
     set_command_line(args)
     try:
         code = app(args=args, standalone_mode=False, prog_name="buccalmass")
     except Interrupted as exc:
+        acknowledge()
         _fail(exc.message(), exc.exit_code)
     except BuccalmassError as exc:
         _fail(f"error: {exc}", EXIT_USER_ERROR)
     except Exception as exc:  # click's usage errors (typer vendors click) and the unexpected
+        hidden = interruption_in(exc)  # a library wrapped the interruption in its own exception
+        if hidden is not None:
+            acknowledge()
+            _fail(hidden.message(), hidden.exit_code)
         kind = type(exc).__name__
         if kind == "Exit" and hasattr(exc, "exit_code"):
             sys.exit(exc.exit_code)

@@ -31,7 +31,7 @@ import sys
 import threading
 from typing import Iterator
 
-__all__ = ["Interrupted", "install_handlers", "restore_handlers", "deferred_signals", "note_written", "EXIT_SIGINT", "EXIT_SIGTERM"]
+__all__ = ["Interrupted", "install_handlers", "restore_handlers", "deferred_signals", "note_written", "acknowledge", "interruption_in", "EXIT_SIGINT", "EXIT_SIGTERM"]
 
 EXIT_SIGINT = 128 + signal.SIGINT  # 130, the shell's convention for a process ended by SIGINT
 EXIT_SIGTERM = 128 + signal.SIGTERM  # 143
@@ -99,6 +99,11 @@ def _in_import_bookkeeping(frame) -> bool:
 
 #: Delay [s] before trying again to raise an interruption that came during import bookkeeping.
 RETRY_S = 0.005
+#: Interval [s] of the watch kept on a raised interruption until the command line reports it
+#: (:func:`acknowledge`): one that was lost on the way is raised again (:func:`_retry`).
+WATCH_S = 0.1
+
+_acknowledged: list[bool] = []
 
 
 def _raise_interrupted(signum, frame) -> None:
@@ -108,6 +113,7 @@ def _raise_interrupted(signum, frame) -> None:
     default)."""
     _received.append(signum)
     if len(_received) == 1:
+        signal.setitimer(signal.ITIMER_REAL, WATCH_S, WATCH_S)  # the watch: -> _retry
         _raise_when_safe(frame)
     if len(_received) >= 3:
         signal.signal(signum, signal.SIG_DFL)
@@ -116,15 +122,49 @@ def _raise_interrupted(signum, frame) -> None:
 
 def _raise_when_safe(frame) -> None:
     if _in_import_bookkeeping(frame):
-        signal.setitimer(signal.ITIMER_REAL, RETRY_S)  # -> _retry, in the main thread
+        signal.setitimer(signal.ITIMER_REAL, RETRY_S, WATCH_S)  # -> _retry, in the main thread
         return
     raise Interrupted(_received[0])
 
 
+def interruption_in(exc: BaseException | None) -> "Interrupted | None":
+    """The :class:`Interrupted` that ``exc`` is, or that caused it (``__cause__`` or
+    ``__context__``, at any depth); ``None`` if there is none.
+
+    A library that turns every exception into its own (``raise LibraryError(...) from exc``),
+    or C code that reports a failed callback as ``SystemError``, hides an interruption inside
+    another exception; the command line still reports it as the interruption it is."""
+    seen = set()
+    while exc is not None and id(exc) not in seen:
+        if isinstance(exc, Interrupted):
+            return exc
+        seen.add(id(exc))
+        exc = exc.__cause__ or exc.__context__
+    return None
+
+
+def acknowledge() -> None:
+    """The interruption has reached the code that reports it: end the watch (:func:`_retry`)."""
+    _acknowledged.append(True)
+    signal.setitimer(signal.ITIMER_REAL, 0)
+
+
 def _retry(_signum, frame) -> None:
-    """SIGALRM: raise the interruption :func:`_raise_interrupted` held back (if any)."""
-    if len(_received) in (1, 2):
-        _raise_when_safe(frame)
+    """SIGALRM, while an interruption is on its way to the command line: raise it (again) unless
+    the interrupted code is handling it now (in an ``except`` or ``finally`` block, or a context
+    manager's exit, on the way out).
+
+    Raised once, an interruption can still be lost: C code that calls back into Python and
+    discards the callback's exception (numba's compiler, dictionary lookups with Python-level
+    ``__eq__``) or a library's ``except BaseException: pass`` swallows it, and the command then
+    ran on to the end (seen with SIGTERM during numba's first compilation; the command wrote its
+    output and exited 0).  Raised again here every :data:`WATCH_S` seconds, it ends the command
+    all the same."""
+    if _acknowledged or len(_received) not in (1, 2):
+        return
+    if interruption_in(sys.exc_info()[1]) is not None:
+        return  # being handled: cleanup runs, the exception goes on
+    _raise_when_safe(frame)
 
 
 _previous_unraisablehook = None
@@ -136,7 +176,7 @@ def _unraisable(unraisable) -> None:
     ``__del__``, a weakref callback) was swallowed there and the command went on; raise it again,
     a few milliseconds later, outside that callback.  Everything else goes to the previous hook."""
     if isinstance(unraisable.exc_value, Interrupted):
-        signal.setitimer(signal.ITIMER_REAL, RETRY_S)  # -> _retry
+        signal.setitimer(signal.ITIMER_REAL, RETRY_S, WATCH_S)  # -> _retry
         return
     (_previous_unraisablehook or sys.__unraisablehook__)(unraisable)
 
@@ -149,6 +189,7 @@ def install_handlers() -> dict:
         return {}
     _received.clear()
     _written.clear()
+    _acknowledged.clear()
     previous = {}
     for sig in (signal.SIGINT, signal.SIGTERM):
         previous[sig] = signal.signal(sig, _raise_interrupted)

@@ -40,3 +40,12 @@ def reproduction(tmp_path_factory, params, dynamic_runs):
     with pytest.MonkeyPatch.context() as patch:
         patch.setattr(protocols, "dynamic_checks", shared)
         return out, run_reproduction(out, progress=False)
+
+
+def pytest_collection_modifyitems(config, items):
+    """Under pytest-xdist (``--dist loadgroup``): the tests of one file run on one worker, so a
+    module's fixtures are computed once; files that share the session's reproduction are one
+    group (``pytestmark = pytest.mark.xdist_group("reproduction")``)."""
+    for item in items:
+        if item.get_closest_marker("xdist_group") is None:
+            item.add_marker(pytest.mark.xdist_group(item.path.stem))

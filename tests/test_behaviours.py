@@ -34,6 +34,9 @@ from buccalmass.recordings import default_behaviour_set
 from buccalmass.solve import simulate
 from buccalmass.stimulus import square_pulses
 
+# one worker computes the session's reproduction (and its dynamic runs) for all of these (pytest-xdist)
+pytestmark = pytest.mark.xdist_group("reproduction")
+
 
 def _run(stimulus, duration):
     return simulate(stimulus, form="quasi-static", duration=duration)

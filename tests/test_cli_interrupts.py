@@ -84,6 +84,7 @@ def test_earlier_output_survives_an_interrupted_rerun(tmp_path, command):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]  # no .out.*.part left
 
 
+@pytest.mark.slow  # a real process and a signal, like the rest of this file (CI's slow run)
 def test_sigterm_during_simulate(tmp_path):
     # the full form over a long stimulus runs for minutes: interrupted, nothing is written
     proc = _start(["simulate", "--pulses", "i2=20@0-5", "--duration", "2000", "--out", "d/run.csv"], tmp_path)

@@ -128,6 +128,7 @@ def test_mp4_unavailable_says_so_and_suggests_gif(tmp_path, capsys, monkeypatch)
     assert len(err.strip().splitlines()) == 1 and not out.exists()
 
 
+@pytest.mark.slow  # a real process and a signal (CI's slow run)
 def test_sigterm_mid_movie_exits_143_and_leaves_nothing(tmp_path):
     import os
     import signal

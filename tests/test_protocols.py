@@ -6,6 +6,9 @@ import pytest
 from buccalmass.analysis.protocols import i1i3_activation_properties
 from buccalmass.analysis.static import i2_static_limit
 
+# one worker computes the session's reproduction (and its dynamic runs) for all of these (pytest-xdist)
+pytestmark = pytest.mark.xdist_group("reproduction")
+
 
 def test_i2_alone_peak(params, dynamic_runs):
     peak = float(dynamic_runs.i2_only.peak_protraction_bml)
@@ -79,3 +82,14 @@ def test_relaxation_is_that_of_eq6b(params):
         assert activation_after(0.0, t, params.record, "i1i3", start_state=0.9) == pytest.approx(
             activation_after(0.0, t, bound.record, "i1i3", start_state=0.9), abs=1e-15)
     assert activation_after(0.0, 20.0, params.record, "i1i3", start_state=0.9) == 0.0  # relaxed fully
+
+
+def test_first_true_finds_where_a_monotone_predicate_turns_true():
+    # _first_true replaces a scan of every grid point (np.argmax of the booleans): it must give the
+    # scan's answer for every switch position, including "never" (argmax of all-False: 0)
+    from buccalmass.analysis.protocols import _first_true
+
+    for n in (1, 2, 3, 10, 20001):
+        for k in sorted({0, 1, n // 3, n - 2, n - 1, n} - {-1}):
+            flags = np.arange(n) >= k
+            assert _first_true(lambda i: bool(flags[i]), n) == int(np.argmax(flags)), (n, k)

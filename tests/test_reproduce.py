@@ -4,6 +4,9 @@ import json
 
 import pytest
 
+# one worker computes the session's reproduction (and its dynamic runs) for all of these (pytest-xdist)
+pytestmark = pytest.mark.xdist_group("reproduction")
+
 
 REQUIRED_KEYS = [
     "bml_m",

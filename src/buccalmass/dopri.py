@@ -565,4 +565,5 @@ def run_members(P, Y0, edges, f_i2, f_i1i3, n_seg, t_out, rtol, atol, max_steps,
             P[b], works[b], carry, edges[b], f_i2[b], f_i1i3[b], n_seg[b], t_out, rtol, atol, max_steps,
             summary_only, math.inf, none, states[0] if summary_only else states[b],
         )
-        carries[b] = carry
+        for i in range(carry.size):  # element by element: a row assignment compiles numba's shape-mismatch error message (~2 s)
+            carries[b, i] = carry[i]

@@ -54,6 +54,7 @@ __all__ = [
     "rhs_quasi_static",
     "rhs_quasi_static_loaded",
     "sample_outputs",
+    "sample_outputs_into",
     "SAMPLE_COLUMNS",
 ]
 
@@ -321,8 +322,15 @@ def sample_outputs(states, full: bool, p):
     (:func:`buccalmass.forces.i1i3_active_axial_force`).  In the quasi-static
     form's stick zone (v = 0) the hinge force is the reaction that balances the muscles.
     """
+    out = np.empty((states.shape[0], len(SAMPLE_COLUMNS)))
+    sample_outputs_into(states, full, p, out)
+    return out
+
+
+@njit(cache=True)
+def sample_outputs_into(states, full: bool, p, out) -> None:
+    """:func:`sample_outputs` written into ``out`` (n x 11, e.g. a view of a larger array)."""
     n = states.shape[0]
-    out = np.empty((n, 11))
     a0 = p.activation_offset
     for i in range(n):
         y = states[i]
@@ -347,4 +355,3 @@ def sample_outputs(states, full: bool, p):
         out[i, 8] = state.l_i2
         out[i, 9] = state.l_i1i3
         out[i, 10] = i1i3_active_axial_force(state, v, p)
-    return out

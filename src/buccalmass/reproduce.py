@@ -194,7 +194,8 @@ def _fig6(params: Parameters, results: dict, figures: dict, checks: list, notes:
     from .plotting.fig6 import plot_fig6
     from .recordings.synth import default_behaviour_set
 
-    summary = behaviour_set_summary(params=params)
+    behaviours = default_behaviour_set()  # synthesized once: the set's summary and its two examples
+    summary = behaviour_set_summary(params=params, behaviours=behaviours)
     results["behaviours"] = summary
     counts = summary["counts"]
     # the paper's criterion: sign of I1/I3's active force while it acts (analysis/behaviours.py)
@@ -213,7 +214,6 @@ def _fig6(params: Parameters, results: dict, figures: dict, checks: list, notes:
         chosen = sorted((i for i in mine if (rows[i]["i1i3_force"] == expected) == (majority is not None)),
                         key=lambda i: rows[i]["peak_protraction_bml"])
         examples[kind] = chosen[len(chosen) // 2]
-    behaviours = default_behaviour_set(seed=summary["seed"])
     bite, swallow = (run_behaviour(behaviours[examples[k]], params) for k in ("bite", "swallow"))
     results["fig6_examples"] = {k: int(v) for k, v in examples.items()}
     figures["fig6.png"] = plot_fig6(bite, swallow, summary["i1i3_transition_bml"])

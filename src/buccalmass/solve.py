@@ -38,7 +38,7 @@ import xarray as xr
 from numba import njit, prange
 
 from . import checks
-from .dynamics import S_A_I1I3, S_A_I2, S_FM, S_X, SAMPLE_COLUMNS, initial_state, sample_outputs
+from .dynamics import S_A_I1I3, S_A_I2, S_FM, S_X, SAMPLE_COLUMNS, initial_state, sample_outputs_into
 from .errors import InputError, SolverError
 from .params import PARAMETER_NAMES, Parameters, record_array
 from .schema import build_dataset
@@ -260,7 +260,7 @@ def _derived(states, P, full, n_chunks):
         lo = (job % n_chunks) * chunk
         hi = min(n_t, lo + chunk)
         if lo < hi:
-            out[b, lo:hi] = sample_outputs(states[b, lo:hi], full, P[b])
+            sample_outputs_into(states[b, lo:hi], full, P[b], out[b, lo:hi])  # in place: no shape check to compile
     return out
 
 

@@ -103,6 +103,21 @@ def dynamic_checks(params: Parameters | None = None, form: str = "full") -> Dyna
 LATENCY_ACT_THRESHOLD = 1e-9
 
 
+def _first_true(predicate, n: int) -> int:
+    """The first index i < n with ``predicate(i)`` for a predicate false then true as i grows
+    (bisection, ~log2(n) calls); 0 if it is never true (as ``np.argmax`` of all-False)."""
+    lo, hi = 0, n - 1
+    if not predicate(hi):
+        return 0
+    while lo < hi:
+        mid = (lo + hi) // 2
+        if predicate(mid):
+            hi = mid
+        else:
+            lo = mid + 1
+    return lo
+
+
 def i1i3_activation_properties(params: Parameters | None = None) -> dict[str, float]:
     """Latency, threshold and relaxation of I1/I3's activation (paper §2.6).
 
@@ -111,7 +126,8 @@ def i1i3_activation_properties(params: Parameters | None = None) -> dict[str, fl
       ``i1i3_activation_floor`` of a, docs/model.md), until Act > 0 (eq 6c;
       Act > :data:`LATENCY_ACT_THRESHOLD`) [s]; ``latency_from_zero_s`` the same
       from a = 0 and ``latency_from_eq6b_bound_s`` from eq 6b's bound a = -a_0.
-    * ``threshold_hz``: lowest frequency with a positive steady-state Act [Hz].
+    * ``threshold_hz``: lowest frequency with a positive steady-state Act [Hz], on a 0.001-Hz
+      grid (steady-state Act grows with the frequency: found by bisection).
     * ``relaxation_time_s``: after 8 s at 20 Hz, the time Act takes to fall to
       1/e of its value once stimulation stops [s]; ``i2_relaxation_time_s`` the same
       for an unstimulated I2 after the same stimulation (paper: I1/I3 relaxes "as
@@ -134,8 +150,7 @@ def i1i3_activation_properties(params: Parameters | None = None) -> dict[str, fl
     latency0 = latency_from(0.0)
     latency_bound = latency_from(-a0)
     freqs = np.linspace(0.0, 20.0, 20001)
-    steady = np.array([act(f, 1e3) for f in freqs])
-    threshold = float(freqs[np.argmax(steady > 0)])
+    threshold = float(freqs[_first_true(lambda i: act(freqs[i], 1e3) > 0, freqs.size)])
     act8 = act(MAX_STIMULATION_HZ, STIMULATION_S)
     a8 = act8 + a0
     # relaxation with u = u_min integrated in closed form (eq 6b), Act = a - a0

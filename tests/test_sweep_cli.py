@@ -189,7 +189,7 @@ def test_sigkill_then_rerun_gives_the_same_store(spec_file, reference, tmp_path)
     assert_gone(kids)  # the local cluster's worker processes go with the command
     r = run(sweep_cmd(spec_file, out)[:-2])  # without --chunk-size: the store's is used
     assert r.returncode == 0, r.stderr
-    assert f"chunks already done" in r.stdout
+    assert "chunks already done" in r.stdout
     assert_same_store(out, reference)
 
 
@@ -373,10 +373,12 @@ def test_ctrl_c_while_the_cluster_starts_is_one_line_and_leaves_nothing(spec_fil
     while process_group(proc.pid) and time.time() < deadline:
         time.sleep(0.05)
     assert not process_group(proc.pid)
+    assert not [p.name for p in tmp_path.iterdir() if "early.zarr" in p.name]  # "nothing written": no store, no temporary
 
 
 def _worker_state():
     """Run on a worker: how it came to be (see test_local_workers_are_forked_with_the_engine_loaded)."""
+    import dask
     import numba
 
     import buccalmass
@@ -388,6 +390,7 @@ def _worker_state():
         "threading_layer": os.environ.get("NUMBA_THREADING_LAYER"),
         "numba_threads": numba.config.NUMBA_NUM_THREADS,
         "kernel_loaded": bool(dopri.run_members.signatures),
+        "profiler": dask.config.get("distributed.worker.profile.enabled"),
     }
 
 
@@ -406,7 +409,30 @@ def test_local_workers_are_forked_with_the_engine_loaded():
     with local_cluster(1) as cluster, Client(cluster) as client:
         state = client.submit(_worker_state, pure=False).result()
     assert state == {"package": buccalmass.__file__,  # this copy of the package, not another on the default sys.path
-                     "forked_from_preloaded_server": True, "threading_layer": "workqueue", "numba_threads": 1, "kernel_loaded": True}
+                     "forked_from_preloaded_server": True, "threading_layer": "workqueue", "numba_threads": 1, "kernel_loaded": True,
+                     "profiler": False}  # LOCAL_CLUSTER_CONFIG reached the worker
     import buccalmass.sweeps.forkserver  # noqa: F401  imported outside the fork server it does nothing
 
     assert {k: os.environ.get(k) for k in before} == before
+
+
+def test_local_cluster_settings_leave_yours_alone(monkeypatch):
+    # LOCAL_CLUSTER_CONFIG is applied only to keys your Dask config files and DASK_* environment
+    # variables leave unset: the profiler you turn on stays on, the rest is the command's
+    import copy
+
+    import dask
+
+    from buccalmass.sweeps.cluster import LOCAL_CLUSTER_CONFIG, _apply_local_cluster_config
+
+    monkeypatch.setenv("DASK_DISTRIBUTED__WORKER__PROFILE__ENABLED", "True")
+    saved = copy.deepcopy(dask.config.config)
+    try:
+        dask.config.refresh()  # as in a new process: the environment read into the config
+        _apply_local_cluster_config()
+        assert dask.config.get("distributed.worker.profile.enabled") is True  # yours
+        for key in ("distributed.worker.memory.monitor-interval", "distributed.admin.system-monitor.interval"):
+            assert dask.config.get(key) == LOCAL_CLUSTER_CONFIG[key]
+    finally:
+        dask.config.config.clear()
+        dask.config.config.update(saved)

@@ -1,6 +1,7 @@
 """Sweep specs and designs (buccalmass.sweeps.spec), checked without running the engine."""
 
 import math
+import time
 
 import numpy as np
 import pytest
@@ -197,3 +198,48 @@ def test_out_is_checked_before_any_work(tmp_path):
     with pytest.raises(InputError, match="name it"):
         check_out(tmp_path / "store")
     assert check_out(tmp_path / "new" / "s.zarr") == tmp_path / "new" / "s.zarr"  # a folder still to be made is not an error here
+
+
+def test_a_new_stores_chunk_tasks_wait_for_the_skeleton_task(tmp_path):
+    # A new store's skeleton is a task (write_skeleton) and its chunk tasks get their factors with
+    # them: a chunk task computes, then waits for the skeleton's Event before it writes.  On an
+    # in-process Dask cluster (threads): the chunk is not finished while the store does not exist,
+    # and once the skeleton is written it is, with the outputs of the same chunk run without Dask.
+    import dataclasses
+
+    import xarray as xr
+    from dask.distributed import Client, LocalCluster
+
+    from buccalmass.sweeps import store as st
+    from buccalmass.sweeps.run import _chunk_factors, _factor_attrs, _outputs, compute_chunk, plan_sweep, write_skeleton
+
+    spec = spec_of("lhs", 8)
+    plan = plan_sweep(spec, tmp_path / "new.zarr", chunk_size=4)
+    job = dataclasses.replace(plan.job, skeleton_event="test-skeleton")
+    with LocalCluster(n_workers=1, threads_per_worker=2, processes=False, dashboard_address=None) as cluster, Client(cluster) as client:
+        chunk = client.submit(compute_chunk, job, 1, _chunk_factors(plan, 1), pure=False)
+        time.sleep(1.0)  # ample for 4 members (a few ms each): the task is waiting, not computing
+        assert not chunk.done() and not plan.out.exists()
+        client.submit(write_skeleton, job.skeleton_event, plan.out, plan.table, _factor_attrs(spec), plan.attrs,
+                      job.chunk_size, plan.times, _outputs(spec), pure=False).result()
+        assert chunk.result(timeout=60) == 4
+    assert st.done_chunks(plan.out).tolist() == [False, True]
+    via_dask = xr.open_zarr(plan.out).isel(member=slice(4, 8)).load()
+    other = plan_sweep(spec, tmp_path / "ref.zarr", chunk_size=4)  # the same chunk, read from its store, no Dask
+    st.create_store(other.out, other.table, _factor_attrs(spec), other.attrs, other.job.chunk_size, other.times, _outputs(spec))
+    compute_chunk(other.job, 1)
+    direct = xr.open_zarr(other.out).isel(member=slice(4, 8)).load()
+    for name in ("peak_protraction_bml", "end_equilibrium_bml", "i2_hz", "onset_s"):
+        np.testing.assert_array_equal(via_dask[name].values, direct[name].values)
+
+
+def test_leftovers_of_a_cut_short_skeleton_are_removed(tmp_path):
+    # create_store writes a skeleton in ".NAME.<random>.partial" beside the store, then renames it;
+    # a writer killed before the rename leaves that folder, which the sweep removes (and nothing else)
+    from buccalmass.sweeps.store import remove_skeleton_leftovers
+
+    for name in (".s.zarr.abc123.partial", ".s.zarr.old-1f2e", "s.zarr", ".t.zarr.abc123.partial"):
+        (tmp_path / name).mkdir()
+        (tmp_path / name / "zarr.json").write_text("{}")
+    assert remove_skeleton_leftovers(tmp_path / "s.zarr") == 1
+    assert sorted(p.name for p in tmp_path.iterdir()) == [".s.zarr.old-1f2e", ".t.zarr.abc123.partial", "s.zarr"]

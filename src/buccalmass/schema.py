@@ -15,10 +15,12 @@ tables here (:data:`TIME_COURSES`, :data:`SUMMARY`) by :func:`build_dataset`:
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Mapping
+from typing import Mapping, TYPE_CHECKING
 
 import numpy as np
-import xarray as xr
+
+if TYPE_CHECKING:  # annotations only: xarray is imported where a Dataset is built
+    import xarray as xr
 
 __all__ = ["Variable", "TIME_COURSES", "SUMMARY", "VARIABLES", "UNITS", "build_dataset", "MEMBER"]
 
@@ -114,6 +116,8 @@ def build_dataset(
     attrs : mapping, optional
         Dataset attributes.
     """
+    import xarray as xr  # here, not at import: the sweep command's process never builds a Dataset
+
     variables = {}
     order = [v.name for v in TIME_COURSES if v.name in courses]
     for name in order:

@@ -39,7 +39,7 @@ def sweep(
     t0 = time.perf_counter()
     check_cluster_options(scheduler, workers)
     check_out(out)
-    spec = load_spec(spec_file)
+    spec = load_spec(spec_file)  # ~1 ms for an open-loop spec (it imports nothing heavy)
     # a new store on the local cluster: start the workers now, so they load the engine while
     # this process builds and checks the design (a bad member still exits 2 with nothing
     # written; the workers are closed).  A store that exists may be complete: no cluster yet.

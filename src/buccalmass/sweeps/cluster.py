@@ -31,6 +31,31 @@ FORKSERVER_PRELOAD = ("buccalmass.sweeps.forkserver", "distributed", "numpy", "p
 #: Set in the environment of the local cluster's workers (:func:`local_cluster`).
 LOCAL_WORKER_ENV = "BUCCALMASS_LOCAL_WORKER"
 
+#: Dask settings of the local cluster (:func:`local_cluster`), each applied only where you have
+#: not set it yourself (a ``DASK_...`` environment variable or a Dask config file of yours wins).  They turn off monitoring that costs CPU the
+#: members need: each worker's statistical profiler (a thread sampling the task thread's stack
+#: every 10 ms, for the dashboard's Profile page), the nannies' memory polls (every 100 ms) and
+#: the system monitors (every 500 ms).  Measured on the 2-core machine, 20,000 members: the
+#: workers' CPU time 25.5 -> 24.1 s, the tasks' wall time 13.5 -> 12.8 s (docs/sweeps.md).
+#: Profile a sweep with ``DASK_DISTRIBUTED__WORKER__PROFILE__ENABLED=True``.
+LOCAL_CLUSTER_CONFIG = {
+    "distributed.worker.profile.enabled": False,
+    "distributed.worker.memory.monitor-interval": "1s",
+    "distributed.admin.system-monitor.interval": "2s",
+}
+
+
+def _apply_local_cluster_config() -> None:
+    """Set :data:`LOCAL_CLUSTER_CONFIG` in this process's Dask config, key by key, unless your
+    config files or ``DASK_*`` environment variables set that key (the nannies hand this config
+    to their workers)."""
+    import dask
+
+    yours = dask.config.collect()  # config files and environment, without the libraries' defaults
+    for key, value in LOCAL_CLUSTER_CONFIG.items():
+        if dask.config.get(key, default=None, config=yours) is None:
+            dask.config.set({key: value})
+
 
 def start_fork_server() -> None:
     """Set the local cluster's start method and, for "forkserver", start the fork server now.
@@ -85,6 +110,7 @@ def local_cluster(workers: int | None):
     env = {"NUMBA_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1",
            LOCAL_WORKER_ENV: "1"}  # the workers leave Ctrl-C to this command (worker.dask_setup)
     start_fork_server()
+    _apply_local_cluster_config()
     return LocalCluster(
         n_workers=n, threads_per_worker=1, processes=True, dashboard_address="127.0.0.1:0",
         env=env, silence_logs=50, preload=["buccalmass.sweeps.worker"],
@@ -99,6 +125,7 @@ class ClusterClient:
         self.scheduler, self.workers = scheduler, workers
         self.cluster = self.client = None
         self._pool = self._future = None
+        self._after_close = []
 
     def __enter__(self):
         return self
@@ -117,6 +144,10 @@ class ClusterClient:
 
     def wait(self):
         return self._future.result()
+
+    def after_close(self, callback) -> None:
+        """Call ``callback()`` on exit, once the client and the cluster are closed."""
+        self._after_close.append(callback)
 
     def connect(self):
         from dask.distributed import Client
@@ -150,4 +181,6 @@ class ClusterClient:
         if self.cluster is not None:
             with contextlib.suppress(Exception):
                 self.cluster.close()
+        for callback in self._after_close:
+            callback()
         return False

@@ -1,9 +1,11 @@
 """Running a sweep: chunks of members through :func:`buccalmass.solve.simulate`, as Dask tasks, into the store.
 
-The client (the ``buccalmass sweep`` command) checks the spec, builds the design, writes the
-store's skeleton, and submits one task per chunk of members that is not yet marked done.
-Each task (:func:`compute_chunk`, on a Dask worker) reads its members' factors from the
-store, runs them through the solver (:func:`solve_members`, the one place that calls it),
+The client (the ``buccalmass sweep`` command) checks the spec and builds the design, then
+submits one task per chunk of members that is not yet marked done.  For a new store the
+first task writes its skeleton (:func:`write_skeleton`), and each chunk task gets its
+members' factors with it; resuming, a task reads them from the store.  Each task
+(:func:`compute_chunk`, on a Dask worker) runs its members through the solver
+(:func:`solve_members`, the one place that calls it), waits for the skeleton if it is new,
 writes its chunk-aligned region of every output directly into the store, and marks the
 chunk done.  Nothing is gathered on the client but a member count per task.
 
@@ -17,6 +19,7 @@ same bytes and marked done once.
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import math
 import time
@@ -102,6 +105,7 @@ class SweepJob:
     n_members: int
     numba_threads: int = 1
     digest: str = ""  # of the store's "spec" attribute: tells a replaced store from the old one
+    skeleton_event: str | None = None  # a new store: the Dask Event set once its skeleton is written (write_skeleton)
     controller: Any = None  # closed loop: a buccalmass.control.spec.Controller (then no stimulus)
     load: Any = None  # closed loop: a buccalmass.control.spec.Load or None
 
@@ -250,23 +254,47 @@ def build_members(job: SweepJob, factors: Mapping[str, np.ndarray]):
     return stimuli, params
 
 
-def compute_chunk(job: SweepJob, chunk: int) -> int:
-    """A Dask task: compute chunk ``chunk`` of the sweep and write it into the store; returns its members."""
+def compute_chunk(job: SweepJob, chunk: int, factors: Mapping[str, np.ndarray] | None = None) -> int:
+    """A Dask task: compute chunk ``chunk`` of the sweep and write it into the store; returns its members.
+
+    ``factors``: the chunk's factor values (``{name: (members,)}``), as the client built them
+    for a new store; None: read them from the store (a resumed sweep).  With
+    ``job.skeleton_event`` the task computes first and waits for the store's skeleton
+    (:func:`write_skeleton`, another task) only before it writes."""
     import numba
 
     numba.set_num_threads(max(1, min(job.numba_threads, numba.config.NUMBA_NUM_THREADS)))
     lo = chunk * job.chunk_size
     hi = min(job.n_members, lo + job.chunk_size)
     path = Path(job.store)
-    factors = st.read_factors(path, job.factor_names, lo, hi, job.digest)
+    if factors is None:
+        factors = st.read_factors(path, job.factor_names, lo, hi, job.digest)
     stimuli, params = build_members(job, factors)
     if job.controller is not None:
         thresholds = {name[len(THRESHOLD_PREFIX):]: v for name, v in factors.items() if name.startswith(THRESHOLD_PREFIX)}
         outputs = solve_closed_loop_members(job.controller, job.load, thresholds, params, job.duration, job.dt)
     else:
         outputs = solve_members(stimuli, params, job.duration, job.dt, job.form, job.time_courses)
+    if job.skeleton_event is not None:
+        from distributed import Event
+
+        Event(job.skeleton_event).wait()
     st.write_chunk(path, lo, hi, chunk, outputs, job.digest)
     return hi - lo
+
+
+def write_skeleton(event: str, *store_args) -> None:
+    """A Dask task: write a new store's skeleton (:func:`.store.create_store` with ``store_args``),
+    then set the Dask Event ``event`` that the chunk tasks wait for before they write.
+
+    A worker does this, not the command: its process has xarray and Zarr loaded already (the
+    fork server's preload), while the command's would import them first (about 1.5 s of CPU
+    before the first task, measured on the 2-core machine).  Written like every skeleton: in a
+    temporary folder renamed into place, so a rerun of this task (its worker died) is harmless."""
+    from distributed import Event
+
+    st.create_store(*store_args)
+    Event(event).set()
 
 
 def _factor_attrs(spec: SweepSpec) -> dict[str, dict[str, str]]:
@@ -425,51 +453,76 @@ def run_sweep(
     with contextlib.nullcontext(cluster) if cluster is not None else ClusterClient(scheduler, workers) as cluster:
         if scheduler:  # a bad address is bad input: find out before writing anything
             client = cluster.connect()
-            if plan.existing is None:
-                st.create_store(out, plan.table, _factor_attrs(plan.spec), plan.attrs, plan.job.chunk_size, plan.times, _outputs(plan.spec))
         else:
-            # the cluster starts (workers load the engine) while the client writes the skeleton
             cluster.connect_in_background()  # unless started already
-            if plan.existing is None:
-                st.create_store(out, plan.table, _factor_attrs(plan.spec), plan.attrs, plan.job.chunk_size, plan.times, _outputs(plan.spec))
             client = cluster.wait()
-        done = st.done_chunks(out)
-        todo = [int(c) for c in np.flatnonzero(~done)]
+        new_store = plan.existing is None
+        job, first = plan.job, []
+        if new_store:  # the skeleton is the first task; the chunk tasks get their factors with them
+            import uuid
+
+            job = dataclasses.replace(plan.job, skeleton_event=f"buccalmass-skeleton-{uuid.uuid4().hex}")
+            st.remove_skeleton_leftovers(out)  # of an earlier run that was killed while writing one
+            cluster.after_close(lambda: st.remove_skeleton_leftovers(out))  # a skeleton task cut short by the close
+            first = [client.submit(write_skeleton, job.skeleton_event, out, plan.table, _factor_attrs(plan.spec), plan.attrs,
+                                   job.chunk_size, plan.times, _outputs(plan.spec), priority=10, retries=TASK_RETRIES, pure=False)]
+            todo = list(range(plan.n_chunks))
+        else:
+            todo = [int(c) for c in np.flatnonzero(~st.done_chunks(out))]
         already = plan.n_chunks - len(todo)
         if already:
             echo(f"{out}: resuming, {already} of {plan.n_chunks} chunks already done")
-        members_todo = sum(min(n, (c + 1) * plan.job.chunk_size) - c * plan.job.chunk_size for c in todo)
+        members_todo = sum(min(n, (c + 1) * job.chunk_size) - c * job.chunk_size for c in todo)
         echo(f"Dask dashboard: {client.dashboard_link}")
         info = client.scheduler_info()
         slots = sum(w.get("nthreads", 1) for w in info.get("workers", {}).values())
         echo(f"{len(info.get('workers', {}))} workers, {slots} threads (ready after {time.perf_counter() - t0:.1f} s); "
-             f"{len(todo)} tasks of up to {plan.job.chunk_size} members")
-        futures = client.map(compute_chunk, [plan.job] * len(todo), todo, retries=TASK_RETRIES, pure=False)
+             f"{len(todo)} tasks of up to {job.chunk_size} members")
+        factors = [_chunk_factors(plan, c) if new_store else None for c in todo]
+        futures = first + client.map(compute_chunk, [job] * len(todo), todo, factors, retries=TASK_RETRIES, pure=False)
         bar = _progress(members_todo) if progress else None
-        computed = 0
+        computed = finished = 0
         try:
             for future in as_completed(futures):
                 try:
-                    computed += future.result()
+                    members = future.result()
                 except Exception as exc:
-                    raise SolverError(f"sweep task failed: {type(exc).__name__}: {exc}") from None
+                    what = "writing the store's skeleton" if future in first else "sweep task"
+                    raise SolverError(f"{what} failed: {type(exc).__name__}: {exc}") from None
+                if future in first:
+                    continue
+                computed += members
+                finished += 1
                 if bar is not None:
                     bar[0].update(bar[1], completed=computed)
         except Interrupted as exc:  # the chunks marked done are kept on purpose: the rerun finishes
             # at least: a task already running on a worker still writes its chunk while the cluster closes
-            kept = int(st.done_chunks(out).sum())
+            kept = already + finished
             raise exc.keeping(f"at least {kept} of {plan.n_chunks} chunks in {out}; run the same command again to finish") from None
         finally:
             if bar is not None:
                 bar[0].stop()
             for f in futures:
                 f.cancel()
+        # every chunk marked done, read where the store is written (a worker has Zarr loaded)
+        not_done = client.submit(_chunks_not_done, out, pure=False).result()
         compute_seconds = time.perf_counter() - t0
     seconds = time.perf_counter() - t0
-    done = st.done_chunks(out)
-    if not done.all():
-        raise SolverError(f"{out}: {int((~done).sum())} chunks not marked done after the run; run the same command again to finish them")
+    if not_done:
+        raise SolverError(f"{out}: {not_done} chunks not marked done after the run; run the same command again to finish them")
     return {"members": n, "computed": computed, "chunks": plan.n_chunks, "seconds": seconds, "compute_seconds": compute_seconds}
+
+
+def _chunk_factors(plan: SweepPlan, chunk: int) -> dict[str, np.ndarray]:
+    """The factor values of chunk ``chunk``'s members, as the skeleton stores them (float64)."""
+    lo = chunk * plan.job.chunk_size
+    hi = min(plan.spec.n_members, lo + plan.job.chunk_size)
+    return {name: np.asarray(plan.table[name][lo:hi], dtype=float) for name in plan.job.factor_names}
+
+
+def _chunks_not_done(out: Path) -> int:
+    """A task: the number of chunks of the store at ``out`` not marked done."""
+    return int((~st.done_chunks(out)).sum())
 
 
 def _progress(total: int):

@@ -199,7 +199,6 @@ def _plain(obj) -> Any:
 def _closed_loop_inputs(data: Mapping[str, Any], where: str, base_dir: Path | None):
     """(controller, load) of a closed-loop spec (``controller = NAME | FILE.toml``, optional
     ``load = NAME | FILE.toml``; files relative to the spec), or (None, None)."""
-    from ..control.spec import load_controller, load_load
 
     def resolve(value, key):
         if not isinstance(value, str):
@@ -212,6 +211,8 @@ def _closed_loop_inputs(data: Mapping[str, Any], where: str, base_dir: Path | No
         if "load" in data:
             raise InputError(f"{where}: load applies to a closed-loop run: give controller = NAME (e.g. 'reduced-swallow') too")
         return None, None
+    from ..control.spec import load_controller, load_load  # the control package imports the engine (1 s): only when needed
+
     try:
         ctl = load_controller(resolve(data["controller"], "controller"))
     except InputError as exc:

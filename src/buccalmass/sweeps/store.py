@@ -32,7 +32,7 @@ import numpy as np
 
 from ..errors import InputError
 
-__all__ = ["OUTPUTS", "CLOSED_LOOP_OUTPUTS", "END_EQUILIBRIUM", "TIME_COURSES", "create_store", "open_existing", "done_chunks", "remove_partial_files", "MAKER_KEYS"]
+__all__ = ["OUTPUTS", "CLOSED_LOOP_OUTPUTS", "END_EQUILIBRIUM", "TIME_COURSES", "create_store", "open_existing", "done_chunks", "remove_partial_files", "remove_skeleton_leftovers", "MAKER_KEYS"]
 
 def _outputs() -> dict[str, tuple[str, Any, str, str]]:
     """The summary variables of the one output schema (:mod:`buccalmass.schema`), with the
@@ -214,6 +214,17 @@ def remove_partial_files(path: Path) -> int:
         with contextlib.suppress(FileNotFoundError):
             tmp.unlink()
             count += 1
+    return count
+
+
+def remove_skeleton_leftovers(path: Path) -> int:
+    """Delete the temporary folders (``.NAME.*.partial`` beside the store) of skeletons whose
+    writer was cut short (:func:`create_store` renames a finished one into place)."""
+    path = Path(path)
+    count = 0
+    for tmp in path.parent.glob(f".{path.name}.*.partial"):
+        shutil.rmtree(tmp, ignore_errors=True)
+        count += 1
     return count
 
 

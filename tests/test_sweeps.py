@@ -220,9 +220,14 @@ def test_a_new_stores_chunk_tasks_wait_for_the_skeleton_task(tmp_path):
         chunk = client.submit(compute_chunk, job, 1, _chunk_factors(plan, 1), pure=False)
         time.sleep(1.0)  # ample for 4 members (a few ms each): the task is waiting, not computing
         assert not chunk.done() and not plan.out.exists()
-        client.submit(write_skeleton, job.skeleton_event, plan.out, plan.table, _factor_attrs(spec), plan.attrs,
-                      job.chunk_size, plan.times, _outputs(spec), pure=False).result()
+        skeleton = (write_skeleton, job.skeleton_event, plan.out, plan.table, _factor_attrs(spec), plan.attrs,
+                    job.chunk_size, plan.times, _outputs(spec))
+        client.submit(*skeleton, pure=False).result()
         assert chunk.result(timeout=60) == 4
+        # Dask reruns a finished task whose worker died while the client holds its future: the
+        # skeleton task run again in this run must leave the written chunk alone (seen in CI's
+        # killed-worker test: "6 chunks not marked done after the run")
+        client.submit(*skeleton, pure=False).result()
     assert st.done_chunks(plan.out).tolist() == [False, True]
     via_dask = xr.open_zarr(plan.out).isel(member=slice(4, 8)).load()
     other = plan_sweep(spec, tmp_path / "ref.zarr", chunk_size=4)  # the same chunk, read from its store, no Dask

@@ -34,9 +34,6 @@ from dataclasses import dataclass, replace
 from typing import Callable, Literal, Sequence, TYPE_CHECKING
 
 import numpy as np
-
-if TYPE_CHECKING:  # annotations only: xarray is imported where a Dataset is built
-    import xarray as xr
 from numba import njit, prange
 
 from . import checks
@@ -47,6 +44,9 @@ from .schema import build_dataset
 from .solvers import DormandPrince, Problem, RawSolution, Tolerances, default_solver
 from .stimulus import Stimulus
 from .summary import active_summary, i1i3_protracts, protraction_summary
+
+if TYPE_CHECKING:  # annotations only: xarray is imported where a Dataset is built (schema.build_dataset)
+    import xarray as xr
 
 __all__ = ["simulate", "Tolerances", "SaveAt", "output_grid", "MAX_OUTPUT_SAMPLES"]
 

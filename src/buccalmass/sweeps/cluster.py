@@ -32,11 +32,12 @@ FORKSERVER_PRELOAD = ("buccalmass.sweeps.forkserver", "distributed", "numpy", "p
 LOCAL_WORKER_ENV = "BUCCALMASS_LOCAL_WORKER"
 
 #: Dask settings of the local cluster (:func:`local_cluster`), each applied only where you have
-#: not set it yourself (a ``DASK_...`` environment variable or a Dask config file of yours wins).  They turn off monitoring that costs CPU the
-#: members need: each worker's statistical profiler (a thread sampling the task thread's stack
-#: every 10 ms, for the dashboard's Profile page), the nannies' memory polls (every 100 ms) and
-#: the system monitors (every 500 ms).  Measured on the 2-core machine, 20,000 members: the
-#: workers' CPU time 25.5 -> 24.1 s, the tasks' wall time 13.5 -> 12.8 s (docs/sweeps.md).
+#: not set it yourself (a ``DASK_...`` environment variable or a Dask config file of yours
+#: wins).  They turn off monitoring that costs CPU the members need: each worker's statistical
+#: profiler (a thread sampling the task thread's stack every 10 ms, for the dashboard's Profile
+#: page), the nannies' memory polls (every 100 ms) and the system monitors (every 500 ms).
+#: Measured on the 2-core machine, 20,000 members, two runs each: the workers' CPU time
+#: 25.5 -> 24.1 s, the tasks' wall time 13.5 -> 12.8 s (docs/sweeps.md).
 #: Profile a sweep with ``DASK_DISTRIBUTED__WORKER__PROFILE__ENABLED=True``.
 LOCAL_CLUSTER_CONFIG = {
     "distributed.worker.profile.enabled": False,

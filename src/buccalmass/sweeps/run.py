@@ -290,11 +290,19 @@ def write_skeleton(event: str, *store_args) -> None:
     A worker does this, not the command: its process has xarray and Zarr loaded already (the
     fork server's preload), while the command's would import them first (about 1.5 s of CPU
     before the first task, measured on the 2-core machine).  Written like every skeleton: in a
-    temporary folder renamed into place, so a rerun of this task (its worker died) is harmless."""
+    temporary folder renamed into place.
+
+    Written once per run: if ``event`` is set already, this run's skeleton exists and chunks
+    may be in it, and the task does nothing.  (Dask reruns a finished task whose result was
+    held by a worker that died, while the client still holds its future: rewriting the
+    skeleton then would wipe the chunks written since.  Seen in the killed-worker test.)"""
     from distributed import Event
 
+    done = Event(event)
+    if done.is_set():
+        return
     st.create_store(*store_args)
-    Event(event).set()
+    done.set()
 
 
 def _factor_attrs(spec: SweepSpec) -> dict[str, dict[str, str]]:
@@ -497,7 +505,7 @@ def run_sweep(
                     bar[0].update(bar[1], completed=computed)
         except Interrupted as exc:  # the chunks marked done are kept on purpose: the rerun finishes
             # at least: a task already running on a worker still writes its chunk while the cluster closes
-            kept = already + finished
+            kept = max(already + finished, _chunks_done_now(out))
             raise exc.keeping(f"at least {kept} of {plan.n_chunks} chunks in {out}; run the same command again to finish") from None
         finally:
             if bar is not None:
@@ -518,6 +526,17 @@ def _chunk_factors(plan: SweepPlan, chunk: int) -> dict[str, np.ndarray]:
     lo = chunk * plan.job.chunk_size
     hi = min(plan.spec.n_members, lo + plan.job.chunk_size)
     return {name: np.asarray(plan.table[name][lo:hi], dtype=float) for name in plan.job.factor_names}
+
+
+def _chunks_done_now(out: Path) -> int:
+    """The chunks marked done in the store at ``out`` (0 if its skeleton is not there yet), read
+    here: the client may not have heard yet of a chunk a worker has just finished."""
+    import contextlib
+
+    with contextlib.suppress(Exception):
+        if Path(out).exists():
+            return int(st.done_chunks(out).sum())
+    return 0
 
 
 def _chunks_not_done(out: Path) -> int:

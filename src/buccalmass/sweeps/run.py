@@ -465,15 +465,15 @@ def run_sweep(
             cluster.connect_in_background()  # unless started already
             client = cluster.wait()
         new_store = plan.existing is None
-        job, first = plan.job, []
+        job, skeleton = plan.job, None
         if new_store:  # the skeleton is the first task; the chunk tasks get their factors with them
             import uuid
 
             job = dataclasses.replace(plan.job, skeleton_event=f"buccalmass-skeleton-{uuid.uuid4().hex}")
             st.remove_skeleton_leftovers(out)  # of an earlier run that was killed while writing one
             cluster.after_close(lambda: st.remove_skeleton_leftovers(out))  # a skeleton task cut short by the close
-            first = [client.submit(write_skeleton, job.skeleton_event, out, plan.table, _factor_attrs(plan.spec), plan.attrs,
-                                   job.chunk_size, plan.times, _outputs(plan.spec), priority=10, retries=TASK_RETRIES, pure=False)]
+            skeleton = client.submit(write_skeleton, job.skeleton_event, out, plan.table, _factor_attrs(plan.spec), plan.attrs,
+                                     job.chunk_size, plan.times, _outputs(plan.spec), priority=10, retries=TASK_RETRIES, pure=False)
             todo = list(range(plan.n_chunks))
         else:
             todo = [int(c) for c in np.flatnonzero(~st.done_chunks(out))]
@@ -487,7 +487,8 @@ def run_sweep(
         echo(f"{len(info.get('workers', {}))} workers, {slots} threads (ready after {time.perf_counter() - t0:.1f} s); "
              f"{len(todo)} tasks of up to {job.chunk_size} members")
         factors = [_chunk_factors(plan, c) if new_store else None for c in todo]
-        futures = first + client.map(compute_chunk, [job] * len(todo), todo, factors, retries=TASK_RETRIES, pure=False)
+        futures = [f for f in (skeleton,) if f is not None]
+        futures += client.map(compute_chunk, [job] * len(todo), todo, factors, retries=TASK_RETRIES, pure=False)
         bar = _progress(members_todo) if progress else None
         computed = finished = 0
         try:
@@ -495,9 +496,9 @@ def run_sweep(
                 try:
                     members = future.result()
                 except Exception as exc:
-                    what = "writing the store's skeleton" if future in first else "sweep task"
+                    what = "writing the store's skeleton" if future is skeleton else "sweep task"
                     raise SolverError(f"{what} failed: {type(exc).__name__}: {exc}") from None
-                if future in first:
+                if future is skeleton:
                     continue
                 computed += members
                 finished += 1

@@ -416,6 +416,28 @@ def test_local_workers_are_forked_with_the_engine_loaded():
     assert {k: os.environ.get(k) for k in before} == before
 
 
+@pytest.mark.slow
+def test_the_command_runs_a_new_sweep_without_loading_the_engine_or_the_store_libraries(spec_file, tmp_path):
+    """docs/sweeps.md, "Start-up": on the local cluster the command's own process plans the sweep,
+    starts the scheduler and the nannies and collects the results, while the fork server and the
+    workers do everything that needs numba, xarray, Zarr, dask.array or pandas; this process
+    imports none of them (each cost 0.1-0.7 s of its CPU at the start)."""
+    heavy = ("numba", "pandas", "xarray", "zarr", "dask.array")
+    wrapper = (
+        "import atexit, json, sys\n"
+        f"atexit.register(lambda: sys.stderr.write('LOADED ' + json.dumps([m for m in {heavy!r} if m in sys.modules]) + '\\n'))\n"
+        "from buccalmass.cli import main\n"
+        "sys.argv = ['buccalmass', *sys.argv[1:]]\n"
+        "main()\n"
+    )
+    out = tmp_path / "light.zarr"
+    r = run([sys.executable, "-c", wrapper, "sweep", str(spec_file), "--out", str(out), "--chunk-size", CHUNK, "--workers", "1"])
+    assert r.returncode == 0, r.stderr
+    assert n_done(out) == 16  # the sweep ran (240 members, 16 chunks)
+    loaded = [line for line in r.stderr.splitlines() if line.startswith("LOADED ")]
+    assert loaded == ["LOADED []"], r.stderr
+
+
 def test_local_cluster_settings_leave_yours_alone(monkeypatch):
     # LOCAL_CLUSTER_CONFIG is applied only to keys your Dask config files and DASK_* environment
     # variables leave unset: the profiler you turn on stays on, the rest is the command's

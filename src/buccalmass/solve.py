@@ -44,6 +44,7 @@ from .schema import build_dataset
 from .solvers import DormandPrince, Problem, RawSolution, Tolerances, default_solver
 from .stimulus import Stimulus
 from .summary import active_summary, i1i3_protracts, protraction_summary
+from .timegrid import MAX_OUTPUT_SAMPLES, output_grid, run_duration
 
 if TYPE_CHECKING:  # annotations only: xarray is imported where a Dataset is built (schema.build_dataset)
     import xarray as xr
@@ -52,8 +53,6 @@ __all__ = ["simulate", "Tolerances", "SaveAt", "output_grid", "MAX_OUTPUT_SAMPLE
 
 Form = Literal["full", "quasi-static"]
 
-#: Most output samples a run may have (8.5 s at 1 ms is 8,501).
-MAX_OUTPUT_SAMPLES = 10_000_000
 
 
 @dataclass(frozen=True)
@@ -186,30 +185,6 @@ def _as_list(obj, kind, name):
         if not isinstance(item, kind):
             raise InputError(f"{name}[{i}] is a {type(item).__name__}, expected {kind.__name__}")
     return items, True
-
-
-def run_duration(stimuli: Sequence[Stimulus], duration: float | None, dt: float) -> float:
-    """The run's length [s]: ``duration`` or the latest end of the stimuli, validated."""
-    if duration is None:
-        duration = max(s.end_s for s in stimuli)
-        if duration <= 0:
-            raise InputError("the stimulus ends at 0 s (one row): give a duration")
-    if isinstance(duration, bool) or not (isinstance(duration, (int, float, np.floating)) and math.isfinite(duration) and duration > 0):
-        raise InputError(f"duration must be a positive number of seconds, got {duration!r}")
-    samples = duration / dt
-    if samples > MAX_OUTPUT_SAMPLES:
-        raise InputError(
-            f"duration {duration:g} s at dt {dt:g} s is {samples:.3g} output samples "
-            f"(limit {MAX_OUTPUT_SAMPLES:,}); use a larger dt or a shorter duration"
-        )
-    return float(duration)
-
-
-def output_grid(duration: float, dt: float) -> np.ndarray:
-    """Output times [s]: every ``dt`` from 0, ending exactly at ``duration`` (k dt may round past it)."""
-    n = int(math.floor(duration / dt + 1e-9))
-    grid = np.arange(n + 1) * dt
-    return np.append(grid[grid < duration], duration)
 
 
 def _problem(stimuli, param_list, form, solver, tolerances, save, duration, progress) -> Problem:

@@ -26,8 +26,11 @@ from typing import Callable, ClassVar
 
 import numpy as np
 
-from .dynamics import N_STATE, activation_inputs, rhs_full_at, rhs_quasi_static_at
 from .errors import InputError
+
+# .dynamics (numba) is imported inside the methods that run a solver, not with this module: a
+# sweep's plan names its solver and tolerances (the store's attributes) in the command's own
+# process without loading numba (sweeps.run.store_attrs)
 
 __all__ = ["Tolerances", "Problem", "RawSolution", "Radau", "DOP853", "DormandPrince", "STATE_SCALE", "default_solver"]
 
@@ -151,6 +154,7 @@ class _Scipy:
         return f"scipy {self.method}"
 
     def solve(self, problem: Problem) -> RawSolution:
+        from .dynamics import N_STATE
         states = np.full((problem.n, problem.time.size, N_STATE), np.nan)  # a sample no step fills fails the checks
         raw = _raw(problem, states)
         ticker = _Ticker(problem.progress, problem.n * problem.time.size)
@@ -161,6 +165,7 @@ class _Scipy:
         return raw
 
     def _member(self, problem: Problem, b: int, raw: RawSolution, ticker: "_Ticker") -> None:
+        from .dynamics import activation_inputs, rhs_full_at, rhs_quasi_static_at
         rhs = rhs_full_at if problem.form == "full" else rhs_quasi_static_at
         p, t_out, states = problem.P[b], problem.time, raw.states[b]
         row = problem.P[b : b + 1].view(np.ndarray)  # fast to pass from Python, once per evaluation
@@ -263,6 +268,7 @@ class DormandPrince:
         self.max_steps, self.chunk = int(max_steps), max(1, int(chunk))
 
     def solve(self, problem: Problem) -> RawSolution:
+        from .dynamics import N_STATE
         from . import dopri
 
         n, t_out = problem.n, problem.time
@@ -291,6 +297,7 @@ class DormandPrince:
     def _paused(self, problem: Problem, states, works, carries, pauses: int = 50) -> None:
         """Members one by one, pausing ``pauses`` times for progress (the same steps as
         without pauses: the integrator's whole state is carried, :mod:`buccalmass.dopri`)."""
+        from .dynamics import N_STATE
         from . import dopri
 
         atol = self._atol(problem)
@@ -313,6 +320,7 @@ class DormandPrince:
 
     @staticmethod
     def _atol(problem: Problem) -> np.ndarray:
+        from .dynamics import N_STATE
         from . import dopri
 
         # the quadratures' scale is 1 N s (Q is error-controlled; Q_A, T_A are not)
@@ -329,6 +337,7 @@ class DormandPrince:
         [t, duration]) or None to stop watching; the integration restarts at ``t``
         as at a breakpoint.  Returns (RawSolution of this member, list of event times [s]).
         """
+        from .dynamics import N_STATE
         from . import dopri
 
         b, t_out = member, problem.time
@@ -356,6 +365,7 @@ class DormandPrince:
         return self._raw(one, states, works, carry[None, :]), times
 
     def _raw(self, problem, states, works, carries) -> RawSolution:
+        from .dynamics import N_STATE
         from . import dopri
 
         codes = carries[:, dopri.C_STATUS].astype(np.int64)

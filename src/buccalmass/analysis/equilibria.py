@@ -59,7 +59,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from numba import njit
-from scipy.optimize import brentq
 
 from ..dynamics import S_A_I1I3, S_A_I2, S_FM, S_X, net_force, quasi_static_velocity
 from ..errors import InputError, SolverError
@@ -340,11 +339,13 @@ def _roots(xs, f, func):
     end of an exactly-zero plateau (the hinge's clipped springs give f = 0 over an
     interval) by bisection on the sign.
     """
+    from scipy import optimize  # here, not with the module: a sweep's workers load this module without needing it
+
     out = []
     s = np.sign(f)
     for i in np.flatnonzero(s[:-1] != s[1:]):
         if s[i] != 0 and s[i + 1] != 0:
-            out.append(float(brentq(func, xs[i], xs[i + 1], xtol=1e-13, rtol=1e-12)))
+            out.append(float(optimize.brentq(func, xs[i], xs[i + 1], xtol=1e-13, rtol=1e-12)))
         else:
             out.append(float(_sign_boundary(func, xs[i], xs[i + 1], s[i])))
     return out

@@ -103,6 +103,23 @@ def start_fork_server() -> None:
                 os.environ["PYTHONPATH"] = saved
 
 
+def _skip_dask_preload_list() -> None:
+    """Tell Dask that the fork server's preload is set (it is: :func:`start_fork_server`).
+
+    The first nanny to start a worker calls ``distributed.utils.get_mp_context``, which, for
+    "forkserver", imports NumPy, pandas and lz4 in this process to build a preload list for the
+    server, and hands it to ``set_forkserver_preload``, where it does nothing once the server is
+    running.  Those imports took 0.2-0.7 s of this process's CPU at the start of every sweep
+    (pandas most of it; measured on the 2-core machine, docs/sweeps.md), while the scheduler and
+    the nannies waited.  Dask keeps the "done" flag in a module attribute; if a later Dask
+    renames it, this does nothing and Dask imports them again.
+    """
+    import distributed.utils
+
+    if MULTIPROCESSING_METHOD == "forkserver" and hasattr(distributed.utils, "_forkserver_preload_set"):
+        distributed.utils._forkserver_preload_set = True
+
+
 def local_cluster(workers: int | None):
     """A LocalCluster: ``workers`` single-threaded processes (default: one per core), numba on one thread each."""
     from dask.distributed import LocalCluster
@@ -111,6 +128,7 @@ def local_cluster(workers: int | None):
     env = {"NUMBA_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1",
            LOCAL_WORKER_ENV: "1"}  # the workers leave Ctrl-C to this command (worker.dask_setup)
     start_fork_server()
+    _skip_dask_preload_list()
     _apply_local_cluster_config()
     return LocalCluster(
         n_workers=n, threads_per_worker=1, processes=True, dashboard_address="127.0.0.1:0",

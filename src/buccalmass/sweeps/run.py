@@ -82,7 +82,7 @@ def sweep_duration(spec: SweepSpec, table: Mapping[str, np.ndarray]) -> float:
 
 def output_grid(duration: float, dt: float) -> np.ndarray:
     """Time-course samples of the store [s]: the solve layer's grid (every ``dt`` from 0, ending at the duration)."""
-    from ..solve import output_grid as grid
+    from ..timegrid import output_grid as grid  # numba-free: the command plans without loading the engine
 
     return grid(duration, dt)
 
@@ -397,7 +397,7 @@ def plan_sweep(spec: SweepSpec, out: Path, overwrite: bool = False, chunk_size: 
     check_design(spec, table)
     duration = sweep_duration(spec, table)
     times = output_grid(duration, spec.dt) if spec.time_courses else None
-    from ..solve import MAX_OUTPUT_SAMPLES
+    from ..timegrid import MAX_OUTPUT_SAMPLES
 
     if duration / spec.dt > MAX_OUTPUT_SAMPLES:
         raise InputError(f"{spec.where}: {duration:g} s at one sample every {spec.dt:g} s is too many samples (limit {MAX_OUTPUT_SAMPLES:,}); raise [save] dt")

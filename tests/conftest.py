@@ -49,3 +49,11 @@ def pytest_collection_modifyitems(config, items):
     for item in items:
         if item.get_closest_marker("xdist_group") is None:
             item.add_marker(pytest.mark.xdist_group(item.path.stem))
+
+
+@pytest.hookimpl(trylast=True)
+def pytest_unconfigure(config):
+    import gc
+
+    gc.collect()
+    gc.freeze()

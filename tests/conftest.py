@@ -53,6 +53,11 @@ def pytest_collection_modifyitems(config, items):
 
 @pytest.hookimpl(trylast=True)
 def pytest_unconfigure(config):
+    """One garbage collection, then ``gc.freeze()``, before pytest's own cleanup runs five full
+    collections (its check for exceptions raised in ``__del__``): with numba, SciPy and Dask
+    loaded each took about 0.25 s per process; after the freeze they walk almost nothing.  What
+    this first collection frees still goes through pytest's hook, so such exceptions are still
+    reported (docs/performance.md, "The test suite")."""
     import gc
 
     gc.collect()

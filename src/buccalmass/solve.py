@@ -54,7 +54,6 @@ __all__ = ["simulate", "Tolerances", "SaveAt", "output_grid", "MAX_OUTPUT_SAMPLE
 Form = Literal["full", "quasi-static"]
 
 
-
 @dataclass(frozen=True)
 class SaveAt:
     """What to return: time courses every ``dt`` [s], or only the summary per member."""

@@ -111,8 +111,9 @@ def _skip_dask_preload_list() -> None:
     server, and hands it to ``set_forkserver_preload``, where it does nothing once the server is
     running.  Pandas alone is about 0.2 s of CPU on the 2-core machine (0.6-0.7 s of wall time
     at the start of a sweep, sharing the process with the design's imports), spent while the
-    scheduler and the nannies waited (docs/sweeps.md, "Start-up, fifth pass").  Dask keeps the "done" flag in a module attribute; if a later Dask
-    renames it, this does nothing and Dask imports them again.
+    scheduler and the nannies waited (docs/sweeps.md, "Start-up, fifth pass").  Dask keeps the
+    "done" flag in a module attribute; if a later Dask renames it, this does nothing and Dask
+    imports them again.
     """
     import distributed.utils
 

@@ -109,6 +109,11 @@ class SweepJob:
     controller: Any = None  # closed loop: a buccalmass.control.spec.Controller (then no stimulus)
     load: Any = None  # closed loop: a buccalmass.control.spec.Load or None
 
+    def chunk_members(self, chunk: int) -> tuple[int, int]:
+        """The members ``lo:hi`` of chunk ``chunk`` (the last chunk may be shorter)."""
+        lo = chunk * self.chunk_size
+        return lo, min(self.n_members, lo + self.chunk_size)
+
 
 #: Relative tolerance [-] of the continuation that finds the equilibrium a member ends in
 #: (:func:`buccalmass.analysis.behaviours.end_attractors`; the Fig 6 report uses 1e-8).
@@ -264,8 +269,7 @@ def compute_chunk(job: SweepJob, chunk: int, factors: Mapping[str, np.ndarray] |
     import numba
 
     numba.set_num_threads(max(1, min(job.numba_threads, numba.config.NUMBA_NUM_THREADS)))
-    lo = chunk * job.chunk_size
-    hi = min(job.n_members, lo + job.chunk_size)
+    lo, hi = job.chunk_members(chunk)
     path = Path(job.store)
     if factors is None:
         factors = st.read_factors(path, job.factor_names, lo, hi, job.digest)
@@ -480,14 +484,14 @@ def run_sweep(
         already = plan.n_chunks - len(todo)
         if already:
             echo(f"{out}: resuming, {already} of {plan.n_chunks} chunks already done")
-        members_todo = sum(min(n, (c + 1) * job.chunk_size) - c * job.chunk_size for c in todo)
+        members_todo = sum(hi - lo for lo, hi in map(job.chunk_members, todo))
         echo(f"Dask dashboard: {client.dashboard_link}")
         info = client.scheduler_info()
         slots = sum(w.get("nthreads", 1) for w in info.get("workers", {}).values())
         echo(f"{len(info.get('workers', {}))} workers, {slots} threads (ready after {time.perf_counter() - t0:.1f} s); "
              f"{len(todo)} tasks of up to {job.chunk_size} members")
         factors = [_chunk_factors(plan, c) if new_store else None for c in todo]
-        futures = [f for f in (skeleton,) if f is not None]
+        futures = [skeleton] if skeleton is not None else []
         futures += client.map(compute_chunk, [job] * len(todo), todo, factors, retries=TASK_RETRIES, pure=False)
         bar = _progress(members_todo) if progress else None
         computed = finished = 0
@@ -524,8 +528,7 @@ def run_sweep(
 
 def _chunk_factors(plan: SweepPlan, chunk: int) -> dict[str, np.ndarray]:
     """The factor values of chunk ``chunk``'s members, as the skeleton stores them (float64)."""
-    lo = chunk * plan.job.chunk_size
-    hi = min(plan.spec.n_members, lo + plan.job.chunk_size)
+    lo, hi = plan.job.chunk_members(chunk)
     return {name: np.asarray(plan.table[name][lo:hi], dtype=float) for name in plan.job.factor_names}
 
 

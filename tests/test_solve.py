@@ -72,6 +72,26 @@ def test_every_solver_returns_the_one_schema():
     np.testing.assert_array_equal(runs[0].time.values, runs[1].time.values)
 
 
+def test_plain_arrays_are_the_datasets_variables_member_first():
+    # output="arrays" (a sweep worker's form, no xarray) returns what the Dataset holds, value for
+    # value and dtype for dtype, with the member axis kept for a single run too
+    stimuli = [parse_pulses(BITE), Stimulus([0.0], [0.0], [0.0])]
+    limited = DormandPrince(max_steps=40)  # the bite fails (~56 steps): a failed member is carried alike
+    for stim, save in ((stimuli, SaveAt(dt=0.01)), (stimuli, SUMMARY_ONLY), (stimuli[0], SaveAt(dt=0.01))):
+        kw = dict(**QS, solver=limited, duration=8.5, save=save, on_failure="status")
+        ds, arrays = simulate(stim, **kw), simulate(stim, **kw, output="arrays")
+        assert set(arrays) == set(ds.data_vars) - {n for n in ds.data_vars if n.startswith("param_")} | ({"time"} if "time" in ds.dims else set())
+        for name, values in arrays.items():
+            expected = ds[name].values if "member" in ds.dims or name == "time" else ds[name].values[None]
+            assert values.dtype == expected.dtype or values.dtype == object and expected.dtype.kind == "U", name  # a 0-d text reads as str
+            np.testing.assert_array_equal(values, expected, err_msg=name)
+    assert simulate(stimuli, **QS, solver=limited, duration=8.5, save=SUMMARY_ONLY, on_failure="status", output="arrays")["status"].tolist() == ["max_steps", "ok"]
+    with pytest.raises(SolverError, match="member 0 of 2 failed"):
+        simulate(stimuli, **QS, solver=limited, duration=8.5, output="arrays")
+    with pytest.raises(InputError, match="output must be 'dataset' or 'arrays'"):
+        simulate(stimuli[0], **QS, output="numpy")
+
+
 def test_output_grid_is_uniform_at_dt_whatever_the_breakpoints():
     # breakpoints off the 1-ms grid, as in a converted recording (issue 13: no sample 1e-15 s after another)
     stim = Stimulus([0.0, 0.10037, 0.2500001, 0.61], [20.0, 10.0, 0.0, 0.0], [0.0, 5.0, 20.0, 0.0])

@@ -418,14 +418,27 @@ def test_local_workers_are_forked_with_the_engine_loaded():
 
 @pytest.mark.slow
 def test_the_command_runs_a_new_sweep_without_loading_the_engine_or_the_store_libraries(spec_file, tmp_path):
-    """docs/sweeps.md, "Start-up": on the local cluster the command's own process plans the sweep,
-    starts the scheduler and the nannies and collects the results, while the fork server and the
-    workers do everything that needs numba, xarray, Zarr, dask.array or pandas; this process
-    imports none of them (each cost 0.1-0.7 s of its CPU at the start)."""
-    heavy = ("numba", "pandas", "xarray", "zarr", "dask.array")
+    """docs/sweeps.md, "Start-up": on the local cluster the command's own process plans the sweep
+    (a Latin hypercube, without scipy.stats), starts the scheduler and the nannies and collects the
+    results, while the fork server and the workers do everything that needs numba and Zarr; this
+    process imports none of them (each cost 0.1-1.7 s of its CPU at the start).  The workers, in
+    turn, solve into plain arrays and write the store with Zarr: they never import xarray, pandas,
+    dask.array or scipy.stats (1.2 s of CPU in the fork server's preload before)."""
+    heavy = ("numba", "pandas", "xarray", "zarr", "dask.array", "scipy.stats")
+    heavy_on_workers = ("pandas", "xarray", "dask.array", "scipy.stats")
     wrapper = (
         "import atexit, json, sys\n"
         f"atexit.register(lambda: sys.stderr.write('LOADED ' + json.dumps([m for m in {heavy!r} if m in sys.modules]) + '\\n'))\n"
+        "from buccalmass.sweeps import cluster\n"
+        "close = cluster.ClusterClient.__exit__\n"
+        "def loaded_on_workers():\n"
+        "    import sys\n"
+        f"    return [m for m in {heavy_on_workers!r} if m in sys.modules]\n"
+        "def exit_(self, *exc):\n"
+        "    seen = sorted({m for ms in self.client.run(loaded_on_workers).values() for m in ms})\n"
+        "    sys.stderr.write('WORKERS ' + json.dumps(seen) + '\\n')\n"
+        "    return close(self, *exc)\n"
+        "cluster.ClusterClient.__exit__ = exit_\n"
         "from buccalmass.cli import main\n"
         "sys.argv = ['buccalmass', *sys.argv[1:]]\n"
         "main()\n"
@@ -434,8 +447,9 @@ def test_the_command_runs_a_new_sweep_without_loading_the_engine_or_the_store_li
     r = run([sys.executable, "-c", wrapper, "sweep", str(spec_file), "--out", str(out), "--chunk-size", CHUNK, "--workers", "1"])
     assert r.returncode == 0, r.stderr
     assert n_done(out) == 16  # the sweep ran (240 members, 16 chunks)
-    loaded = [line for line in r.stderr.splitlines() if line.startswith("LOADED ")]
-    assert loaded == ["LOADED []"], r.stderr
+    lines = r.stderr.splitlines()
+    assert [line for line in lines if line.startswith("LOADED ")] == ["LOADED []"], r.stderr
+    assert [line for line in lines if line.startswith("WORKERS ")] == ["WORKERS []"], r.stderr
 
 
 def test_local_cluster_settings_leave_yours_alone(monkeypatch):

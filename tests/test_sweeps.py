@@ -248,3 +248,51 @@ def test_leftovers_of_a_cut_short_skeleton_are_removed(tmp_path):
         (tmp_path / name / "zarr.json").write_text("{}")
     assert remove_skeleton_leftovers(tmp_path / "s.zarr") == 1
     assert sorted(p.name for p in tmp_path.iterdir()) == [".s.zarr.old-1f2e", ".t.zarr.abc123.partial", "s.zarr"]
+
+
+@pytest.mark.parametrize("time_courses", [False, True])
+def test_the_skeleton_zarr_writes_is_the_store_xarray_writes(tmp_path, time_courses):
+    # create_store writes with Zarr alone (a worker never imports xarray); the reference here is
+    # xarray's own writer, Dataset.to_zarr, given the same variables: xarray must read both alike,
+    # and every array must have the same type, shape, chunks, fill value and dimensions
+    import warnings
+
+    import xarray as xr
+    import zarr
+
+    from buccalmass.sweeps import store as st
+    from buccalmass.sweeps.run import _factor_attrs, plan_sweep
+
+    spec = spec_of("lhs", 10)
+    if time_courses:
+        spec = parse_spec(BASE.replace("{kind}", "lhs").replace("{n}", "10").replace("{{", "{").replace("}}", "}")
+                          + "[save]\ntime_courses = true\ndt = 0.5\n")
+    plan = plan_sweep(spec, tmp_path / "ours.zarr", chunk_size=4)
+    st.create_store(plan.out, plan.table, _factor_attrs(spec), plan.attrs, 4, plan.times)
+
+    n, fills = 10, {"str": "", "bool": False}
+    variables = {name: ("member", plan.table[name], attrs) for name, attrs in _factor_attrs(spec).items()}
+    for name, (dtype, fill, units, long_name) in st.OUTPUTS.items():
+        variables[name] = ("member", np.full(n, fill, dtype=object if dtype == "str" else dtype), {"units": units, "long_name": long_name})
+    coords = {"member": ("member", np.arange(n), {"long_name": "sweep member"})}
+    encoding = {name: {"chunks": (4,), "fill_value": fill} for name, (dtype, fill, *_) in st.OUTPUTS.items() if dtype != "str"}
+    if time_courses:
+        coords["time"] = ("time", plan.times, {"units": "s", "long_name": "time"})
+        for name, (units, long_name) in st.TIME_COURSES.items():
+            variables[name] = (("member", "time"), np.full((n, plan.times.size), np.nan), {"units": units, "long_name": long_name})
+            encoding[name] = {"chunks": (4, plan.times.size), "fill_value": np.nan}
+    variables["chunk_done"] = ("chunk", np.zeros(3, dtype=bool), {"long_name": "all outputs of this chunk of members are written", "units": "1"})
+    encoding.update({name: {"chunks": (4,)} for name in [*plan.table, "member", *(n for n in st.OUTPUTS if st.OUTPUTS[n][0] == "str")]})
+    encoding["chunk_done"] = {"chunks": (1,), "fill_value": False}
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # Zarr's warnings on consolidated metadata and strings in format 3
+        xr.Dataset(variables, coords=coords, attrs=plan.attrs).to_zarr(tmp_path / "xarray.zarr", zarr_format=3, consolidated=True, encoding=encoding)
+
+    ours, theirs = xr.open_zarr(plan.out).load(), xr.open_zarr(tmp_path / "xarray.zarr").load()
+    xr.testing.assert_identical(ours, theirs)
+    a, b = zarr.open_group(plan.out, mode="r"), zarr.open_group(tmp_path / "xarray.zarr", mode="r")
+    assert sorted(a.array_keys()) == sorted(b.array_keys())
+    for name in a.array_keys():
+        x, y = a[name].metadata, b[name].metadata
+        assert (x.data_type, x.shape, x.chunks, x.dimension_names) == (y.data_type, y.shape, y.chunks, y.dimension_names), name
+        assert str(x.fill_value) == str(y.fill_value), name  # NaN == NaN as text

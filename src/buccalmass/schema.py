@@ -22,7 +22,7 @@ import numpy as np
 if TYPE_CHECKING:  # annotations only: xarray is imported where a Dataset is built
     import xarray as xr
 
-__all__ = ["Variable", "TIME_COURSES", "SUMMARY", "VARIABLES", "UNITS", "build_dataset", "MEMBER"]
+__all__ = ["Variable", "TIME_COURSES", "SUMMARY", "VARIABLES", "UNITS", "build_arrays", "build_dataset", "MEMBER"]
 
 #: Name of the batch dimension.
 MEMBER = "member"
@@ -90,6 +90,22 @@ def _attrs(name: str) -> dict[str, str]:
     return {"units": var.unit, "long_name": var.description} if var.unit else {"long_name": var.description}
 
 
+def build_arrays(courses: Mapping[str, np.ndarray], summary: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """The schema's variables as plain arrays, member first, in the schema's order and dtypes.
+
+    ``courses``: time course name -> array (members x times), every name in :data:`TIME_COURSES`;
+    ``summary``: summary name -> array (members), every name in :data:`SUMMARY`.  The one
+    place that orders and types the outputs: :func:`build_dataset` wraps these arrays, and
+    code that must not import xarray (a sweep's workers) takes them as they are.
+    """
+    unknown = sorted(set(courses) - {v.name for v in TIME_COURSES}) + sorted(set(summary) - {v.name for v in SUMMARY})
+    if unknown:
+        raise KeyError(f"not in the output schema: {', '.join(unknown)}")
+    out = {v.name: np.asarray(courses[v.name], dtype=float) for v in TIME_COURSES if v.name in courses}
+    out.update({v.name: np.asarray(summary[v.name], dtype=_DTYPES.get(v.name, float)) for v in SUMMARY if v.name in summary})
+    return out
+
+
 def build_dataset(
     time: np.ndarray | None,
     courses: Mapping[str, np.ndarray],
@@ -119,16 +135,10 @@ def build_dataset(
     import xarray as xr  # here, not at import: the sweep command's process never builds a Dataset
 
     variables = {}
-    order = [v.name for v in TIME_COURSES if v.name in courses]
-    for name in order:
-        data = np.asarray(courses[name], dtype=float)
-        variables[name] = (("time",), data[0]) if single else ((MEMBER, "time"), data)
-        variables[name] += (_attrs(name),)
-    for var in SUMMARY:
-        if var.name not in summary:
-            continue
-        data = np.asarray(summary[var.name], dtype=_DTYPES.get(var.name, float))
-        variables[var.name] = ((), data[0], _attrs(var.name)) if single else ((MEMBER,), data, _attrs(var.name))
+    arrays = build_arrays(courses, summary)
+    for name, data in arrays.items():
+        dims = (("time",) if name in courses else ()) if single else ((MEMBER, "time") if name in courses else (MEMBER,))
+        variables[name] = (dims, data[0] if single else data, _attrs(name))
     for name, (data, var_attrs) in (member_variables or {}).items():
         variables[name] = ((), data[0], var_attrs) if single else ((MEMBER,), data, var_attrs)
     coords = {}

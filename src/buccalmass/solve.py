@@ -30,6 +30,7 @@ True
 from __future__ import annotations
 
 import math
+import sys
 from dataclasses import dataclass, replace
 from typing import Callable, Literal, Sequence, TYPE_CHECKING
 
@@ -40,7 +41,7 @@ from . import checks
 from .dynamics import S_A_I1I3, S_A_I2, S_FM, S_X, SAMPLE_COLUMNS, initial_state, sample_outputs_into
 from .errors import InputError, SolverError
 from .params import PARAMETER_NAMES, Parameters, record_array
-from .schema import build_dataset
+from .schema import build_arrays, build_dataset
 from .solvers import DormandPrince, Problem, RawSolution, Tolerances, default_solver
 from .stimulus import Stimulus
 from .summary import active_summary, i1i3_protracts, protraction_summary
@@ -78,7 +79,8 @@ def simulate(
     duration: float | None = None,
     on_failure: Literal["raise", "status"] = "raise",
     progress: Callable[[int, int], None] | None = None,
-) -> xr.Dataset:
+    output: Literal["dataset", "arrays"] = "dataset",
+) -> xr.Dataset | dict[str, np.ndarray]:
     """Simulate the buccal mass driven by ``stimulus``.
 
     Parameters
@@ -106,6 +108,11 @@ def simulate(
         ``"status"``: failed members get their ``status``/``message`` and NaN results.
     progress : callable, optional
         ``progress(done, total)``, called as the work advances.
+    output : {"dataset", "arrays"}
+        ``"arrays"``: the same variables as plain NumPy arrays, ``{name: array}``, member
+        first even for one member (time courses members x times, with ``"time"`` [s]), in
+        the units of :mod:`buccalmass.schema`; for code that must not import xarray (a
+        sweep's worker processes, docs/sweeps.md).  Open-loop inputs only.
 
     Returns
     -------
@@ -113,7 +120,9 @@ def simulate(
         The variables of :mod:`buccalmass.schema`; dimension ``member`` if
         ``stimulus`` or ``params`` is a sequence, ``time`` unless summary-only.
     """
-    closed = _closed_loop(stimulus, params, form, solver, tolerances, save, duration, on_failure, progress)  # issue 14
+    if output not in ("dataset", "arrays"):
+        raise InputError(f"output must be 'dataset' or 'arrays', got {output!r}")
+    closed = _closed_loop(stimulus, params, form, solver, tolerances, save, duration, on_failure, progress, output)  # issue 14
     if closed is not None:
         return closed
     stimuli, many_s = _as_list(stimulus, Stimulus, "stimulus")
@@ -129,24 +138,32 @@ def simulate(
         raise InputError(f"solver {getattr(solver, 'name', solver)!r} does not integrate the {form} form")
     problem = _problem(stimuli, param_list, form, solver, tolerances, save, duration, progress)
     raw = solver.solve(problem)
-    ds = _assemble(raw, problem, solver, stimuli, param_list, single=not (many_s or many_p))
-    failed = np.flatnonzero(np.atleast_1d(ds["status"].values) != "ok")
+    time, courses, summary = _assemble(raw, problem, solver, stimuli)
+    failed = np.flatnonzero(summary["status"] != "ok")
     if failed.size and on_failure == "raise":
         k = int(failed[0])
-        message = np.atleast_1d(ds["message"].values)[k]
+        message = summary["message"][k]
         if problem.n == 1 and not (many_s or many_p):
             raise SolverError(f"{form} form: {message}")
         raise SolverError(f"member {k} of {problem.n} failed: {message} ({failed.size} failed in all; on_failure='status' keeps the others)")
-    return ds
+    if output == "arrays":
+        arrays = build_arrays(courses, summary)
+        return arrays if time is None else {"time": time, **arrays}
+    return build_dataset(time, courses, summary, single=not (many_s or many_p),
+                         member_variables=_varying_parameters(problem, param_list), attrs=_attrs(problem, solver, param_list))
 
 
-def _closed_loop(stimulus, params, form, solver, tolerances, save, duration, on_failure, progress):
+def _closed_loop(stimulus, params, form, solver, tolerances, save, duration, on_failure, progress, output):
     """A closed-loop input (a controller, issue 14): run it by :func:`buccalmass.control.simulate_closed_loop`
     (compiled Dormand-Prince with located state events, docs/control.md); None for other inputs."""
-    from .control.spec import ClosedLoop, Controller
-
+    spec = sys.modules.get("buccalmass.control.spec")
+    if spec is None:  # no controller can exist before its module is imported (and the open loop need not import it)
+        return None
+    ClosedLoop, Controller = spec.ClosedLoop, spec.Controller
     if not isinstance(stimulus, (Controller, ClosedLoop)):
         return None
+    if output != "dataset":
+        raise InputError("a closed-loop controller returns a Dataset (its event log has its own dimensions): pass output='dataset'")
     if solver is not None:
         raise InputError("a closed-loop controller runs with its own compiled solver (events located on its dense output): pass no solver")
     if form != "quasi-static":
@@ -320,7 +337,9 @@ def _self_checks(raw: RawSolution, problem: Problem, solver, courses) -> dict:
     return out
 
 
-def _assemble(raw: RawSolution, problem: Problem, solver, stimuli, param_list, single: bool) -> xr.Dataset:
+def _assemble(raw: RawSolution, problem: Problem, solver, stimuli) -> tuple[np.ndarray | None, dict, dict]:
+    """(output times [s] or None if summary-only, time courses, summary) of the schema, with the
+    self-checks run and every failed member's results NaN."""
     courses = _time_courses(raw, problem, stimuli) if raw.states is not None else None
     summary = _summary(raw, problem, courses)
     extra = _self_checks(raw, problem, solver, courses)
@@ -335,10 +354,9 @@ def _assemble(raw: RawSolution, problem: Problem, solver, stimuli, param_list, s
         courses = {k: np.array(v, dtype=float) for k, v in courses.items()}
         for v in courses.values():
             v[failed] = np.nan
-    if problem.summary_only:
-        courses = None
-    return build_dataset(None if courses is None else problem.time, courses or {}, summary, single=single,
-                         member_variables=_varying_parameters(problem, param_list), attrs=_attrs(problem, solver, param_list))
+    if problem.summary_only or courses is None:
+        return None, {}, summary
+    return problem.time, courses, summary
 
 
 def _varying_parameters(problem: Problem, param_list) -> dict:

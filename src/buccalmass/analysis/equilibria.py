@@ -79,6 +79,8 @@ __all__ = [
     "equilibria_list",
     "settle",
     "settle_many",
+    "ATTRACTOR_RTOL",
+    "end_attractors",
     "constant_activation_run",
     "held_runs",
     "basin_boundary",
@@ -579,6 +581,39 @@ def settle_many(x0_bml, act_i2, act_i1i3, maxwell_force=0.0, params=None, *, dur
     out = (raw.final_state[:, S_X] - rest) / bml
     out[failed] = np.nan
     return out
+
+
+#: Tolerance of the continuation to the end attractor [-] (:func:`end_attractors`).
+ATTRACTOR_RTOL = 1e-8
+
+
+def end_attractors(x_bml, act_i2, act_i1i3, maxwell_force, params=None, *, settle_s: float = 200.0,
+                   rtol: float = ATTRACTOR_RTOL, on_failure: str = "raise") -> tuple[np.ndarray, np.ndarray]:
+    """Where runs that end at ``x_bml`` [BML] with activations ``act_i2``, ``act_i1i3`` [-] and
+    Maxwell force ``maxwell_force`` [N] settle, and which side that is (the end attractor of
+    :mod:`buccalmass.analysis.behaviours`, which re-exports this; it lives here, with the
+    physics, so that a sweep's workers can classify their members without the reporting layer).
+
+    The one definition of "the equilibrium the run ends in": the final state continued at the
+    final activations for ``settle_s`` [s] (:func:`settle_many`, one compiled batch, relative
+    tolerance ``rtol`` [-]); "protracted" if the settled position
+    is anterior of the ring plane (X > 0, where I1/I3's mechanical advantage is positive, Fig
+    4e), "retracted" otherwise.  ``params``: one Parameters or one per run.  With
+    ``on_failure="status"`` a run with a non-finite end (a failed run) or a failed
+    continuation gives NaN and the label "".
+
+    Returns
+    -------
+    (settled [BML], labels) : arrays over the runs
+    """
+    settled = settle_many(x_bml, act_i2, act_i1i3, maxwell_force, params, duration=settle_s, rtol=rtol, on_failure=on_failure)
+    qs = params if isinstance(params, (list, tuple)) else [params or Parameters.default()]
+    bml = np.array([q["buccal_mass_length"] for q in qs])
+    rest = np.array([q["rest_position"] for q in qs])
+    x_m = rest + settled * bml
+    # anterior of the ring plane (X > 0) I1/I3 holds the sphere forward, posterior back (Fig 4e)
+    labels = np.where(np.isnan(settled), "", np.where(x_m > 0.0, "protracted", "retracted")).astype(object)
+    return settled, labels
 
 
 def basin_boundary(act_i1i3: float, params=None, *, act_i2: float = 0.0) -> float:

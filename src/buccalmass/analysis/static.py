@@ -24,15 +24,18 @@ text (a times b times F_oI2, Fig 4c caption).
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
-import xarray as xr
 from numba import njit
 
 from ..forces import i1i3_mechanical_advantage, i2_mechanical_advantage, kinematics
 from ..hinge import hinge_elastic_force, hinge_steady_force, maxwell_damping, maxwell_stiffness
 from ..muscle import activation_input, length_tension
 from ..params import Parameters
+
+if TYPE_CHECKING:  # annotations only: xarray is imported where the Dataset is built, not at import
+    import xarray as xr  # (the equilibria, which a sweep's workers run, take constants from here)
 
 __all__ = [
     "MAXIMAL_STIMULATION_HZ",
@@ -204,6 +207,8 @@ def static_curves(
     act_i2_fast = activation_after(stimulation_hz, stimulation_s, fast, "i2")
     two_pi = 2.0 * math.pi
     i2_force = two_pi * p.i2_max_force * act_i2 * cols["lt2"] * cols["ma2"]
+    import xarray as xr
+
     ds = xr.Dataset(
         {
             "x_m": ("x_bml", x, {"units": "m"}),

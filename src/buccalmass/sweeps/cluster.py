@@ -1,6 +1,6 @@
 """The Dask cluster a sweep runs on: a LocalCluster started by the command, or one of yours.
 
-Kept apart from :mod:`.run` (which imports xarray and Zarr) so that the command can start the
+Kept apart from :mod:`.run` (which imports Zarr) so that the command can start the
 local cluster's fork server (:func:`start_fork_server`) before it imports anything heavy.
 
 * :func:`local_cluster`: one single-threaded worker process per core, forked from a fork server
@@ -26,8 +26,10 @@ from ..errors import InputError
 #: Measured on the 2-core machine: docs/sweeps.md, "Throughput".
 MULTIPROCESSING_METHOD = "forkserver"
 #: Modules the fork server imports before forking workers; :mod:`.forkserver` first, since it
-#: sets numba's thread count and threading layer before numba is imported.
-FORKSERVER_PRELOAD = ("buccalmass.sweeps.forkserver", "distributed", "numpy", "pandas", "xarray", "zarr", "scipy")
+#: sets numba's thread count and threading layer before numba is imported.  Not xarray (nor
+#: pandas, nor the dask.array an xarray Dataset imports): the workers' solver returns plain
+#: arrays and the store's skeleton is written with Zarr (docs/sweeps.md, "Start-up, sixth pass").
+FORKSERVER_PRELOAD = ("buccalmass.sweeps.forkserver", "distributed", "zarr")
 #: Set in the environment of the local cluster's workers (:func:`local_cluster`).
 LOCAL_WORKER_ENV = "BUCCALMASS_LOCAL_WORKER"
 
@@ -61,7 +63,7 @@ def _apply_local_cluster_config() -> None:
 def start_fork_server() -> None:
     """Set the local cluster's start method and, for "forkserver", start the fork server now.
 
-    Its preload (:data:`FORKSERVER_PRELOAD`: Dask, xarray, Zarr and the engine's compiled code,
+    Its preload (:data:`FORKSERVER_PRELOAD`: Dask, Zarr and the engine's compiled code,
     about 2 s) then runs on the other core while this process reads the design and writes the
     store's skeleton, instead of after the scheduler has started.  Calling it again does nothing.
     """
@@ -69,9 +71,6 @@ def start_fork_server() -> None:
     import multiprocessing.forkserver
     import multiprocessing.resource_tracker
 
-    import dask
-
-    dask.config.set({"distributed.worker.multiprocessing-method": MULTIPROCESSING_METHOD})
     if MULTIPROCESSING_METHOD == "forkserver":
         # the context Dask's nannies use (multiprocessing's one fork server); Dask sets its own
         # preload list on it later, which does nothing once the server is running
@@ -101,6 +100,9 @@ def start_fork_server() -> None:
                 del os.environ["PYTHONPATH"]
             else:
                 os.environ["PYTHONPATH"] = saved
+    import dask  # after the server has started: Dask's import (~0.15 s) then runs beside its preload
+
+    dask.config.set({"distributed.worker.multiprocessing-method": MULTIPROCESSING_METHOD})
 
 
 def _skip_dask_preload_list() -> None:

@@ -116,7 +116,7 @@ class SweepJob:
 
 
 #: Relative tolerance [-] of the continuation that finds the equilibrium a member ends in
-#: (:func:`buccalmass.analysis.behaviours.end_attractors`; the Fig 6 report uses 1e-8).
+#: (:func:`buccalmass.analysis.equilibria.end_attractors`; the Fig 6 report uses 1e-8).
 #: Measured on the first 2,048 members of benchmarks/sweep.py's design (2 threads, 03:35 UTC):
 #: the settled positions differ from those at 1e-8 by at most 5.0e-5 BML at 1e-5 (4.7e-4 at
 #: 1e-4, 5.1e-6 at 1e-6), no label changes, and the continuation takes 48 steps per member
@@ -149,12 +149,13 @@ def solve_members(stimuli, params, duration: float, dt: float, form: str, time_c
     dict
         ``{name: array}`` for :data:`~buccalmass.sweeps.store.OUTPUTS` (and time courses), member first.
     """
+    from ..analysis.equilibria import end_attractors
     from ..solve import SaveAt, simulate
 
-    from ..analysis.behaviours import end_attractors
-
-    ds = simulate(stimuli, params, form=form, save=SaveAt(dt=dt, summary_only=not time_courses), duration=duration, on_failure="status")
-    out = {name: np.asarray(ds[name].values) for name in st.OUTPUTS if name not in st.END_EQUILIBRIUM}
+    # plain arrays, not a Dataset: a worker process never imports xarray (docs/sweeps.md, "Start-up")
+    res = simulate(stimuli, params, form=form, save=SaveAt(dt=dt, summary_only=not time_courses), duration=duration,
+                   on_failure="status", output="arrays")
+    out = {name: res[name] for name in st.OUTPUTS if name not in st.END_EQUILIBRIUM}
     out["status"] = out["status"].astype(object)
     out["message"] = out["message"].astype(object)
     # the equilibrium each run ends in: its final state continued at its final activations
@@ -165,7 +166,7 @@ def solve_members(stimuli, params, duration: float, dt: float, form: str, time_c
         *start, list(params), rtol=END_EQUILIBRIUM_RTOL, on_failure="status")
     if time_courses:
         for name in st.TIME_COURSES:
-            out[name] = np.ascontiguousarray(ds[name].values)
+            out[name] = np.ascontiguousarray(res[name])
     return out
 
 
@@ -291,9 +292,8 @@ def write_skeleton(event: str, *store_args) -> None:
     """A Dask task: write a new store's skeleton (:func:`.store.create_store` with ``store_args``),
     then set the Dask Event ``event`` that the chunk tasks wait for before they write.
 
-    A worker does this, not the command: its process has xarray and Zarr loaded already (the
-    fork server's preload), while the command's would import them first (about 1.5 s of CPU
-    before the first task, measured on the 2-core machine).  Written like every skeleton: in a
+    A worker does this, not the command: its process has Zarr loaded already (the fork server's
+    preload), while the command's would import it first.  Written like every skeleton: in a
     temporary folder renamed into place.
 
     Written once per run: if ``event`` is set already, this run's skeleton exists and chunks

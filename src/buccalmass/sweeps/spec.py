@@ -489,10 +489,18 @@ def design_table(spec: SweepSpec) -> dict[str, np.ndarray]:
 
     ``grid``: the full factorial of ``n`` evenly spaced points per range (lists as given), the
     last factor varying fastest; ``sobol``: a scrambled Sobol' sequence
-    (:class:`scipy.stats.qmc.Sobol`); ``lhs``: :class:`scipy.stats.qmc.LatinHypercube`;
-    ``random``: uniform (:func:`numpy.random.default_rng`); all seeded by ``seed``.  A list
-    factor in a sampled design takes the list entry of the sample's equal-width bin.
-    ``saltelli`` / ``morris``: SALib's samples (see :mod:`buccalmass.sweeps.sensitivity`).
+    (:class:`scipy.stats.qmc.Sobol`); ``lhs``: a Latin hypercube (each factor's ``n``
+    equal strata of [0, 1) in a random order, one uniform point in each: McKay, Beckman &
+    Conover 1979); ``random``: uniform; all from :func:`numpy.random.default_rng` seeded by
+    ``seed``.  A list factor in a sampled design takes the list entry of the sample's
+    equal-width bin.  ``saltelli`` / ``morris``: SALib's samples (see
+    :mod:`buccalmass.sweeps.sensitivity`).
+
+    The Latin hypercube is these two NumPy lines, not :class:`scipy.stats.qmc.LatinHypercube`
+    (the same construction): that class is reached only through all of ``scipy.stats``,
+    1.3-1.7 s of CPU to import in the command's process, on the critical path of a sweep's
+    start on 2 cores (docs/sweeps.md, "Start-up, sixth pass").  Sobol' sequences need
+    SciPy's direction numbers and scrambling, and import it.
     """
     d = len(spec.factors)
     if spec.design == "grid":
@@ -504,14 +512,16 @@ def design_table(spec: SweepSpec) -> dict[str, np.ndarray]:
 
         x = sample(spec)
         return {f.name: x[:, i].copy() for i, f in enumerate(spec.factors)}
-    from scipy.stats import qmc
-
+    rng = np.random.default_rng(spec.seed)
     if spec.design == "sobol":
-        u = qmc.Sobol(d, scramble=True, rng=np.random.default_rng(spec.seed)).random_base2(int(math.log2(spec.n)))
+        from scipy.stats import qmc
+
+        u = qmc.Sobol(d, scramble=True, rng=rng).random_base2(int(math.log2(spec.n)))
     elif spec.design == "lhs":
-        u = qmc.LatinHypercube(d, rng=np.random.default_rng(spec.seed)).random(spec.n)
+        strata = rng.permuted(np.tile(np.arange(spec.n), (d, 1)), axis=1).T  # (n, d): stratum of each member per factor
+        u = (strata + rng.random((spec.n, d))) / spec.n
     else:
-        u = np.random.default_rng(spec.seed).random((spec.n, d))
+        u = rng.random((spec.n, d))
     return {f.name: f.scale(u[:, i]) for i, f in enumerate(spec.factors)}
 
 

@@ -50,7 +50,7 @@ def _outputs() -> dict[str, tuple[str, Any, str, str]]:
 
 
 #: The equilibrium each open-loop member's run ends in, classified per chunk on the worker
-#: (:func:`buccalmass.analysis.behaviours.end_attractors`, the Fig 6 report's definition):
+#: (:func:`buccalmass.analysis.equilibria.end_attractors`, the Fig 6 report's definition):
 #: name -> (dtype, fill value, units, long name).
 END_EQUILIBRIUM: dict[str, tuple[str, Any, str, str]] = {
     "end_equilibrium_bml": ("float64", np.nan, "BML", "where the run's final state settles with its final activations held "
@@ -117,52 +117,51 @@ def create_store(
     (must include :data:`MAKER_KEYS`); ``times``: the time-course samples [s] or None;
     ``outputs``: the summary outputs (default :data:`OUTPUTS`; :data:`CLOSED_LOOP_OUTPUTS`).
     An existing store at ``path`` is replaced only after the new skeleton is complete.
+
+    Written with Zarr itself, in xarray's layout (``dimension_names`` for the dimensions,
+    ``units``/``long_name`` attributes, consolidated metadata), so ``xarray.open_zarr`` reads
+    it as the Dataset of docs/sweeps.md: only the factors and the coordinates are written,
+    every output array is its metadata alone (read as its fill value until a task writes
+    it).  Not through ``xarray.Dataset.to_zarr``: a sweep's worker never imports xarray,
+    which with pandas and the dask.array its Dataset loads is about 1.2 s of CPU per process
+    on the 2-core machine (docs/sweeps.md, "Start-up, sixth pass").  A test checks the
+    layout against the store xarray writes from the same Dataset.
     """
-    import dask.array as da
-    import xarray as xr
+    import warnings
+
+    import zarr
 
     n = len(next(iter(factors.values())))
     n_chunks = -(-n // chunk_size)
-    coords = {"member": ("member", np.arange(n, dtype=np.int64), {"long_name": "sweep member"})}
-    variables: dict[str, Any] = {}
-    encoding: dict[str, Any] = {"member": {"chunks": (chunk_size,)}}
-    for name, values in factors.items():
-        variables[name] = ("member", np.asarray(values, dtype=float), dict(factor_attrs[name]))
-        encoding[name] = {"chunks": (chunk_size,)}
-    for name, (dtype, fill, units, long_name) in (OUTPUTS if outputs is None else outputs).items():
-        if dtype == "str":
-            # numpy, not dask: xarray would compute an object-dtype dask array to learn its type, on
-            # whatever scheduler is the default (the sweep's cluster, still starting); the chunks of
-            # "" it writes are all rewritten by the tasks
-            data = np.full(n, fill, dtype=object)
-        else:
-            data = da.full(n, fill, dtype=dtype, chunks=chunk_size)
-        variables[name] = ("member", data, {"units": units, "long_name": long_name})
-        encoding[name] = {"chunks": (chunk_size,)}
-        if dtype != "str":
-            encoding[name]["fill_value"] = fill
-    if times is not None:
-        coords["time"] = ("time", times, {"units": "s", "long_name": "time"})
-        encoding["time"] = {"chunks": (times.size,)}
-        for name, (units, long_name) in TIME_COURSES.items():
-            data = da.full((n, times.size), np.nan, chunks=(chunk_size, times.size))
-            variables[name] = (("member", "time"), data, {"units": units, "long_name": long_name})
-            encoding[name] = {"chunks": (chunk_size, times.size), "fill_value": np.nan}
-    variables["chunk_done"] = ("chunk", da.zeros(n_chunks, dtype=bool, chunks=1), {"long_name": "all outputs of this chunk of members are written", "units": "1"})
-    encoding["chunk_done"] = {"chunks": (1,), "fill_value": False}
-    ds = xr.Dataset(variables, coords=coords, attrs=dict(attrs))
-
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)  # made now, after every input was checked
     tmp = Path(tempfile.mkdtemp(prefix=f".{path.name}.", suffix=".partial", dir=path.parent))
     try:
-        import warnings
-
         with warnings.catch_warnings():
             # zarr: consolidated metadata is not yet in the Zarr 3 spec (it lets xarray open the store
             # quickly); zarr: variable-length strings are not yet in the spec either
             warnings.simplefilter("ignore")
-            ds.to_zarr(str(tmp), mode="w", compute=False, zarr_format=3, consolidated=True, encoding=encoding)
+            root = zarr.open_group(str(tmp), mode="w", zarr_format=3, attributes=dict(attrs))
+
+            def array(name, dims, shape, chunks, dtype, fill, var_attrs, data=None):
+                arr = root.create_array(name, shape=shape, chunks=chunks, dtype=dtype, fill_value=fill,
+                                        dimension_names=dims, attributes=dict(var_attrs))
+                if data is not None:
+                    arr[...] = data
+
+            array("member", ("member",), (n,), (chunk_size,), "int64", 0, {"long_name": "sweep member"}, np.arange(n, dtype=np.int64))
+            for name, values in factors.items():
+                array(name, ("member",), (n,), (chunk_size,), "float64", np.nan, factor_attrs[name], np.asarray(values, dtype=float))
+            for name, (dtype, fill, units, long_name) in (OUTPUTS if outputs is None else outputs).items():
+                array(name, ("member",), (n,), (chunk_size,), str if dtype == "str" else dtype, fill, {"units": units, "long_name": long_name})
+            if times is not None:
+                array("time", ("time",), (times.size,), (times.size,), "float64", np.nan, {"units": "s", "long_name": "time"}, times)
+                for name, (units, long_name) in TIME_COURSES.items():
+                    array(name, ("member", "time"), (n, times.size), (chunk_size, times.size), "float64", np.nan,
+                          {"units": units, "long_name": long_name})
+            array("chunk_done", ("chunk",), (n_chunks,), (1,), "bool", False,
+                  {"long_name": "all outputs of this chunk of members are written", "units": "1"})
+            zarr.consolidate_metadata(str(tmp), zarr_format=3)
         old = None
         if path.exists():
             old = path.with_name(f".{path.name}.old-{uuid.uuid4().hex}")

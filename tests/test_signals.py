@@ -152,6 +152,34 @@ def test_an_interrupt_swallowed_by_library_code_is_raised_again():
     assert out == ["swallowed", "raised again 143 True"]  # True: within 1 s (the watch: every 0.1 s)
 
 
+def test_an_interrupt_swallowed_before_the_command_line_starts_is_not_forgotten():
+    # `python -m buccalmass` installs the handlers before its imports (__main__.run), then calls
+    # cli.main: a Ctrl-C in between that a library swallowed is raised again by the watch, and
+    # cli.main must not install the handlers a second time (which cleared it: the command then
+    # ran to the end and exited 0; seen with Ctrl-C at 0.4-0.5 s into a sweep, 2 runs in 45)
+    script = textwrap.dedent(f"""
+        import os, signal, sys, time
+        sys.path.insert(0, {SRC!r})
+        import buccalmass.cli
+        from buccalmass.signals import Interrupted, install_handlers
+        install_handlers()
+        try:
+            os.kill(os.getpid(), signal.SIGINT)
+            for _ in range(10000): pass
+        except BaseException:  # a library's bare except
+            pass
+        sys.argv = ["buccalmass", "params"]
+        buccalmass.cli.main()  # exits 130 if the watch raises it in here
+        try:
+            time.sleep(2)  # else it is raised here, within the watch's 0.1 s
+        except Interrupted:
+            sys.exit(3)
+    """)
+    r = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=60)
+    assert r.returncode in (130, 3), r.stderr
+    assert r.returncode == 3 or r.stderr.strip() == "buccalmass: interrupted; nothing written"
+
+
 def test_cleanup_of_an_interruption_is_not_cut_short_by_the_watch():
     # While the interruption is being handled (an except or finally block on its way out), the
     # watch leaves it alone: a 0.5-s cleanup (5 watch intervals) finishes.

@@ -349,11 +349,13 @@ def process_group(pgid: int) -> list[int]:
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("delay_s", [0.5, 1.5, 2.5])
+@pytest.mark.parametrize("delay_s", [0.3, 0.8, 1.3])
 def test_ctrl_c_while_the_cluster_starts_is_one_line_and_leaves_nothing(spec_file, tmp_path, delay_s):
     # A terminal's Ctrl-C (to the whole process group) while the command imports, builds the
     # design and starts its cluster: the fork server preloading, the scheduler starting in a
-    # thread.  Before the fixes in signals.py and sweeps/cluster.py this could hang (an import
+    # thread.  (The delays are before the cluster is ready, measured at 1.6-2.8 s after the
+    # command starts on the 2-core machine; later, the store's skeleton exists and the
+    # interruption keeps it, as in the tests of an interrupted run.)  Before the fixes in signals.py and sweeps/cluster.py this could hang (an import
     # lock left held), print the fork server's KeyboardInterrupt traceback, or be swallowed by
     # Dask's GC callback ("Exception ignored", exit 0).
     out = tmp_path / "early.zarr"
@@ -450,6 +452,48 @@ def test_the_command_runs_a_new_sweep_without_loading_the_engine_or_the_store_li
     lines = r.stderr.splitlines()
     assert [line for line in lines if line.startswith("LOADED ")] == ["LOADED []"], r.stderr
     assert [line for line in lines if line.startswith("WORKERS ")] == ["WORKERS []"], r.stderr
+
+
+def test_the_fork_server_starts_before_parsing_only_for_a_new_store_on_the_local_cluster(monkeypatch, tmp_path):
+    # cluster.start_fork_server_early's rule: `sweep ... --out NEW.zarr` without --scheduler or
+    # --help; anything else waits for the command's own checks (start_fork_server replaced here)
+    from buccalmass.sweeps import cluster
+
+    started = []
+    monkeypatch.setattr(cluster, "start_fork_server", lambda: started.append(True))
+    monkeypatch.setattr("atexit.register", lambda f: None)
+    new, old = str(tmp_path / "new.zarr"), tmp_path / "old.zarr"
+    old.mkdir()
+    cases = {
+        ("sweep", "s.toml", "--out", new): True,
+        ("sweep", "s.toml", f"--out={new}", "--workers", "1"): True,
+        ("sweep", "s.toml", "--out", new, "--scheduler", "tcp://127.0.0.1:1"): False,
+        ("sweep", "s.toml", "--out", new, "--scheduler=tcp://127.0.0.1:1"): False,
+        ("sweep", "s.toml", "--out", new, "--help"): False,
+        ("sweep", "s.toml", "--out", str(old)): False,  # may be complete: no work
+        ("sweep", "s.toml", "--out", str(tmp_path / "new.txt")): False,  # refused by the command
+        ("sweep", "s.toml"): False,
+        ("sensitivity", "s.toml", "--out", new): False,
+        (): False,
+    }
+    for argv, expected in cases.items():
+        started.clear()
+        assert cluster.start_fork_server_early(argv) is expected and bool(started) is expected, argv
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("bad", [["--workers", "-1"], ["--no-such-option"], ["--chunk-size", "x"]])
+def test_bad_input_after_an_early_fork_server_leaves_no_process(spec_file, tmp_path, bad):
+    # the fork server started before parsing (a new store, no --scheduler) is ended at exit
+    # when the command refuses its arguments: nothing of the command is left running
+    out = tmp_path / "bad.zarr"
+    proc = subprocess.Popen(sweep_cmd(spec_file, out, *bad), env=env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True, start_new_session=True)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 2, err
+    assert len(err.strip().splitlines()) == 1 and err.startswith("buccalmass: error:"), err
+    assert not process_group(proc.pid)  # at once: not after the server's 2-s preload
+    assert not out.exists()
 
 
 def test_local_cluster_settings_leave_yours_alone(monkeypatch):

@@ -463,10 +463,10 @@ def main(argv: Optional[List[str]] = None) -> None:
     """Entry point: run the app; our errors and the parser's become one line and exit code 2,
     SIGINT/SIGTERM one line and exit code 130/143 (:mod:`buccalmass.signals`)."""
     from .provenance import set_command_line
-    from .signals import install_handlers, restore_handlers
+    from .signals import handlers_installed, install_handlers, restore_handlers
 
     args = list(sys.argv[1:] if argv is None else argv)
-    previous = install_handlers()
+    previous = {} if handlers_installed() else install_handlers()  # installed by __main__.run: keep what they received
     if argv is None:  # the process's command line: our handlers stay until it exits
         try:
             _run(args)

@@ -31,7 +31,7 @@ import sys
 import threading
 from typing import Iterator
 
-__all__ = ["Interrupted", "install_handlers", "restore_handlers", "deferred_signals", "note_written", "acknowledge", "interruption_in", "EXIT_SIGINT", "EXIT_SIGTERM"]
+__all__ = ["Interrupted", "install_handlers", "handlers_installed", "restore_handlers", "deferred_signals", "note_written", "acknowledge", "interruption_in", "EXIT_SIGINT", "EXIT_SIGTERM"]
 
 EXIT_SIGINT = 128 + signal.SIGINT  # 130, the shell's convention for a process ended by SIGINT
 EXIT_SIGTERM = 128 + signal.SIGTERM  # 143
@@ -199,6 +199,17 @@ def install_handlers() -> dict:
         _previous_unraisablehook = sys.unraisablehook
         sys.unraisablehook = _unraisable
     return previous
+
+
+def handlers_installed() -> bool:
+    """True if :func:`install_handlers` is in effect (SIGINT raises :class:`Interrupted`).
+
+    Installing again clears what was received: an entry point that installs them first
+    (``python -m buccalmass``, :func:`buccalmass.__main__.run`) and then calls
+    :func:`buccalmass.cli.main` must not have them installed twice, or a Ctrl-C during the
+    imports in between (deferred, or swallowed by a library and due to be raised again) is
+    forgotten and the command runs to the end (seen: 1 run in 30, Ctrl-C at 0.4-0.5 s)."""
+    return signal.getsignal(signal.SIGINT) is _raise_interrupted
 
 
 def restore_handlers(previous: dict) -> None:

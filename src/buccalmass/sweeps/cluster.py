@@ -105,6 +105,54 @@ def start_fork_server() -> None:
     dask.config.set({"distributed.worker.multiprocessing-method": MULTIPROCESSING_METHOD})
 
 
+def start_fork_server_early(argv) -> bool:
+    """Start the fork server before the command line is parsed, when ``argv`` (the arguments
+    after the program's name) asks for a sweep of a new store on the local cluster: ``sweep SPEC
+    --out NEW.zarr``, without ``--scheduler`` or ``--help``.  True if it was started.
+
+    Parsing the command line (the typer app, its click commands and their options) takes about
+    0.4 s of the command's start, and the server's preload (about 2 s) is the longest step
+    before the workers can take tasks (docs/sweeps.md, "Start-up, sixth pass").  The command
+    checks its arguments as always; if it then ends without starting the local cluster (bad
+    input, Ctrl-C, an existing store), :func:`_stop_unused_fork_server` ends the server at exit
+    rather than leave it finishing its preload.
+    """
+    args = list(argv)
+    if not args or args[0] != "sweep" or any(a in ("--help", "-h") or a.startswith("--scheduler") for a in args):
+        return False
+    out = next((args[i + 1] for i, a in enumerate(args[:-1]) if a == "--out"), None)
+    out = out or next((a[len("--out="):] for a in args if a.startswith("--out=")), None)
+    if not out or not out.endswith(".zarr") or Path(out).exists():
+        return False
+    import atexit
+
+    start_fork_server()
+    atexit.register(_stop_unused_fork_server)
+    return True
+
+
+#: Set once :func:`local_cluster` has started workers from the fork server.
+_fork_server_used = False
+
+
+def _stop_unused_fork_server() -> None:
+    """At exit: end a fork server that no local cluster used (:func:`start_fork_server_early`).
+
+    It would end by itself once its preload is done (it notices that this process has gone),
+    but it would spend that preload's CPU first.  Uses multiprocessing's record of the server's
+    process id, a private name (Python 3.8-3.13); without it, this does nothing."""
+    import multiprocessing.forkserver
+
+    pid = getattr(getattr(multiprocessing.forkserver, "_forkserver", None), "_forkserver_pid", None)
+    if _fork_server_used or not pid:
+        return
+    try:
+        os.kill(pid, signal.SIGKILL)
+        os.waitpid(pid, 0)
+    except (OSError, ChildProcessError):
+        pass
+
+
 def _skip_dask_preload_list() -> None:
     """Tell Dask that the fork server's preload is set (it is: :func:`start_fork_server`).
 
@@ -130,7 +178,9 @@ def local_cluster(workers: int | None):
     n = workers or len(os.sched_getaffinity(0))
     env = {"NUMBA_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1",
            LOCAL_WORKER_ENV: "1"}  # the workers leave Ctrl-C to this command (worker.dask_setup)
+    global _fork_server_used
     start_fork_server()
+    _fork_server_used = True
     _skip_dask_preload_list()
     _apply_local_cluster_config()
     return LocalCluster(

@@ -118,45 +118,63 @@ def test_bad_duration_and_options(params):
         Radau(max_step=0.0)
 
 
-from hypothesis import given, settings
-from hypothesis import strategies as st
-
 from buccalmass.dynamics import net_force
 from buccalmass.forces import axial_forces, muscle_axial_forces, muscle_state
 
-_STATES = dict(
-    x=st.floats(-6e-3, 6e-3),
-    act_i2=st.floats(0.0, 1.0),
-    act_i1i3=st.floats(0.0, 1.0),
-    maxwell=st.floats(-0.3, 0.3),
-)
+
+def _states(st):
+    return dict(
+        x=st.floats(-6e-3, 6e-3),
+        act_i2=st.floats(0.0, 1.0),
+        act_i1i3=st.floats(0.0, 1.0),
+        maxwell=st.floats(-0.3, 0.3),
+    )
 
 
-@settings(max_examples=300, deadline=None)
-@given(**_STATES)
-def test_quasi_static_velocity_is_the_filippov_force_balance(params, x, act_i2, act_i1i3, maxwell):
+# hypothesis is imported inside the two property tests: importing it (1.3 s, its modules
+# assertion-rewritten by pytest) at the top made every xdist worker pay for it while
+# collecting; now only the worker that runs them does (docs/performance.md, "Third pass")
+
+
+def test_quasi_static_velocity_is_the_filippov_force_balance(params):
+    from hypothesis import given, settings
+    from hypothesis import strategies as st
+
     p = params.record
-    v = quasi_static_velocity(x, act_i2, act_i1i3, maxwell, p)
-    f_plus = net_force(x, 0.0, act_i2, act_i1i3, maxwell, 1.0, p)
-    f_minus = net_force(x, 0.0, act_i2, act_i1i3, maxwell, 0.0, p)
-    # the force balance's tolerance [N], also for the signs at rest: a force at rest of the size of
-    # rounding (hypothesis found f- = -5e-324 N at Act_I2 = F_M = 5e-324) moves the sphere by a
-    # velocity that rounds to 0
-    tol = 1e-9 * (abs(f_plus) + abs(f_minus) + 1e-6)
-    if v == 0.0:
-        assert f_plus <= tol and -tol <= f_minus  # stuck: the branches bracket the muscles' force
-    else:
-        w = 1.0 if v > 0 else 0.0
-        assert np.sign(f_plus if v > 0 else f_minus) == np.sign(v)  # it moves the way the force at rest points
-        assert abs(net_force(x, v, act_i2, act_i1i3, maxwell, w, p)) <= tol
+
+    @settings(max_examples=300, deadline=None)
+    @given(**_states(st))
+    def check(x, act_i2, act_i1i3, maxwell):
+        v = quasi_static_velocity(x, act_i2, act_i1i3, maxwell, p)
+        f_plus = net_force(x, 0.0, act_i2, act_i1i3, maxwell, 1.0, p)
+        f_minus = net_force(x, 0.0, act_i2, act_i1i3, maxwell, 0.0, p)
+        # the force balance's tolerance [N], also for the signs at rest: a force at rest of the size of
+        # rounding (hypothesis found f- = -5e-324 N at Act_I2 = F_M = 5e-324) moves the sphere by a
+        # velocity that rounds to 0
+        tol = 1e-9 * (abs(f_plus) + abs(f_minus) + 1e-6)
+        if v == 0.0:
+            assert f_plus <= tol and -tol <= f_minus  # stuck: the branches bracket the muscles' force
+        else:
+            w = 1.0 if v > 0 else 0.0
+            assert np.sign(f_plus if v > 0 else f_minus) == np.sign(v)  # it moves the way the force at rest points
+            assert abs(net_force(x, v, act_i2, act_i1i3, maxwell, w, p)) <= tol
+
+    check()
 
 
-@settings(max_examples=200, deadline=None)
-@given(**_STATES, v=st.floats(-0.05, 0.05))
-def test_factored_muscle_forces_equal_the_tension_form(params, x, act_i2, act_i1i3, maxwell, v):
+def test_factored_muscle_forces_equal_the_tension_form(params):
     # forces.muscle_state (used by the velocity solve) and eq 5 x mechanical advantage agree
+    from hypothesis import given, settings
+    from hypothesis import strategies as st
+
     p = params.record
-    f_i2, f_i1i3, _, _, _, _ = axial_forces(x, v, act_i2, act_i1i3, maxwell, 1.0, p)
-    g_i2, g_i1i3 = muscle_axial_forces(muscle_state(x, act_i2, act_i1i3, p), v, p)
-    assert g_i2 == pytest.approx(f_i2, rel=1e-12, abs=1e-15)
-    assert g_i1i3 == pytest.approx(f_i1i3, rel=1e-12, abs=1e-15)
+
+    @settings(max_examples=200, deadline=None)
+    @given(**_states(st), v=st.floats(-0.05, 0.05))
+    def check(x, act_i2, act_i1i3, maxwell, v):
+        f_i2, f_i1i3, _, _, _, _ = axial_forces(x, v, act_i2, act_i1i3, maxwell, 1.0, p)
+        g_i2, g_i1i3 = muscle_axial_forces(muscle_state(x, act_i2, act_i1i3, p), v, p)
+        assert g_i2 == pytest.approx(f_i2, rel=1e-12, abs=1e-15)
+        assert g_i1i3 == pytest.approx(f_i1i3, rel=1e-12, abs=1e-15)
+
+    check()

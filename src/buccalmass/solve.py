@@ -116,9 +116,11 @@ def simulate(
 
     Returns
     -------
-    xarray.Dataset
+    xarray.Dataset or dict
         The variables of :mod:`buccalmass.schema`; dimension ``member`` if
-        ``stimulus`` or ``params`` is a sequence, ``time`` unless summary-only.
+        ``stimulus`` or ``params`` is a sequence, ``time`` unless summary-only.  With
+        ``output="arrays"``: those variables as ``{name: array}`` (not the Dataset's
+        attributes, nor its ``param_*`` variables: the caller has the parameters).
     """
     if output not in ("dataset", "arrays"):
         raise InputError(f"output must be 'dataset' or 'arrays', got {output!r}")

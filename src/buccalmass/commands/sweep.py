@@ -33,17 +33,16 @@ def sweep(
     import contextlib
     import time
 
-    from ..sweeps.cluster import ClusterClient
+    from ..sweeps.cluster import ClusterClient, starts_before_the_plan
     from ..sweeps.spec import check_out, load_spec
 
     t0 = time.perf_counter()
     check_cluster_options(scheduler, workers)
     check_out(out)
     spec = load_spec(spec_file)  # ~1 ms for an open-loop spec (it imports nothing heavy)
-    # a new store on the local cluster: start the workers now, so they load the engine while
-    # this process builds and checks the design (a bad member still exits 2 with nothing
-    # written; the workers are closed).  A store that exists may be complete: no cluster yet.
-    early = ClusterClient(None, workers) if scheduler is None and not Path(out).exists() else None
+    # a new store on the local cluster: start the workers now (a bad member still exits 2 with
+    # nothing written; the workers are closed)
+    early = ClusterClient(None, workers) if starts_before_the_plan(scheduler, out) else None
     with early if early is not None else contextlib.nullcontext():
         if early is not None:
             early.connect_in_background()

@@ -105,6 +105,14 @@ def start_fork_server() -> None:
     dask.config.set({"distributed.worker.multiprocessing-method": MULTIPROCESSING_METHOD})
 
 
+def starts_before_the_plan(scheduler: str | None, out) -> bool:
+    """Whether a sweep into ``out`` starts its local cluster before it plans: a new store
+    (``*.zarr``, not there yet) and no ``--scheduler``.  The workers then load the engine while
+    the command builds and checks the design; a store that exists may be complete (no work, no
+    cluster).  The one rule for :func:`start_fork_server_early` and the ``sweep`` command."""
+    return scheduler is None and str(out).endswith(".zarr") and not Path(out).exists()
+
+
 def start_fork_server_early(argv) -> bool:
     """Start the fork server before the command line is parsed, when ``argv`` (the arguments
     after the program's name) asks for a sweep of a new store on the local cluster: ``sweep SPEC
@@ -122,7 +130,7 @@ def start_fork_server_early(argv) -> bool:
         return False
     out = next((args[i + 1] for i, a in enumerate(args[:-1]) if a == "--out"), None)
     out = out or next((a[len("--out="):] for a in args if a.startswith("--out=")), None)
-    if not out or not out.endswith(".zarr") or Path(out).exists():
+    if not out or not starts_before_the_plan(None, out):
         return False
     import atexit
 

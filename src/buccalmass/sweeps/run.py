@@ -155,9 +155,7 @@ def solve_members(stimuli, params, duration: float, dt: float, form: str, time_c
     # plain arrays, not a Dataset: a worker process never imports xarray (docs/sweeps.md, "Start-up")
     res = simulate(stimuli, params, form=form, save=SaveAt(dt=dt, summary_only=not time_courses), duration=duration,
                    on_failure="status", output="arrays")
-    out = {name: res[name] for name in st.OUTPUTS if name not in st.END_EQUILIBRIUM}
-    out["status"] = out["status"].astype(object)
-    out["message"] = out["message"].astype(object)
+    out = {name: res[name] for name in st.OUTPUTS if name not in st.END_EQUILIBRIUM}  # status, message: object (the schema's)
     # the equilibrium each run ends in: its final state continued at its final activations
     # (one compiled batch per chunk; failed members, with NaN final states, give NaN and "")
     ok = out["status"] == "ok"

@@ -7,7 +7,7 @@ repeated runs:
 * ``closed_loop_s``: a batch of closed-loop runs (reduced-swallow with x_on spread over
   0.10-0.32 BML, half of them bites, and boolean-swallow/boolean-bite members), summary only,
   through :func:`buccalmass.control.simulate_closed_loop` (compiled, events located on the
-  dense output, ``prange`` across members);
+  dense output, members in parallel threads, :mod:`buccalmass.threads`);
 * ``replay_s``: the same batch replaying each run's own event times as a prescribed stimulus
   (its I2 and I1/I3 frequencies between events) through the one open-loop entry point
   (:func:`buccalmass.solve.simulate`, quasi-static form, its compiled Dormand-Prince solver,

@@ -3,8 +3,8 @@
 It integrates the quasi-static right-hand side,
 :func:`buccalmass.dynamics.rhs_quasi_static` (the model's one source of truth:
 this module contains no model equation), from inside compiled code, so a whole
-run, and a whole batch with ``numba.prange`` across members, runs without
-returning to Python.  :class:`buccalmass.solvers.DormandPrince` drives it.
+run, and a whole batch (members in parallel threads, :mod:`buccalmass.threads`), runs
+without returning to Python.  :class:`buccalmass.solvers.DormandPrince` drives it.
 
 Method
 ------
@@ -65,7 +65,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
 from .dynamics import N_STATE, S_A_I1I3, S_A_I2, S_X, activation_inputs, rhs_quasi_static
 from .forces import i1i3_active_axial_force, muscle_axial_forces, muscle_state
@@ -553,13 +553,14 @@ def advance(p, work, carry, edges, f_i2, f_i1i3, n_seg, t_out, rtol, atol, max_s
     return status
 
 
-@njit(cache=True, parallel=True)
-def run_members(P, Y0, edges, f_i2, f_i1i3, n_seg, t_out, rtol, atol, max_steps, summary_only, states, works, carries):
-    """Integrate every member to its end (prange); member b's samples in ``states[b]``
-    (``states[0]`` scratch when ``summary_only``), final work vector and carry in
-    ``works[b]``, ``carries[b]``."""
+@njit(cache=True, nogil=True)
+def run_members(lo, hi, P, Y0, edges, f_i2, f_i1i3, n_seg, t_out, rtol, atol, max_steps, summary_only, states, works, carries):
+    """Integrate members ``lo <= b < hi`` to their ends; member b's samples in ``states[b]``
+    (``states[0]`` scratch, never written, when ``summary_only``), final work vector and carry
+    in ``works[b]``, ``carries[b]``.  The GIL is released: :func:`buccalmass.threads.run_ranges`
+    runs ranges of members in parallel threads."""
     none = np.array([-1.0, 0.0, 0.0])
-    for b in prange(P.shape[0]):
+    for b in range(lo, hi):
         carry = new_carry(works[b], Y0[b])
         advance(
             P[b], works[b], carry, edges[b], f_i2[b], f_i1i3[b], n_seg[b], t_out, rtol, atol, max_steps,

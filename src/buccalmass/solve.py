@@ -35,7 +35,7 @@ from dataclasses import dataclass, replace
 from typing import Callable, Literal, Sequence, TYPE_CHECKING
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
 from . import checks
 from .dynamics import S_A_I1I3, S_A_I2, S_FM, S_X, SAMPLE_COLUMNS, initial_state, sample_outputs_into
@@ -244,18 +244,27 @@ def _segments(stimuli, duration: float, n: int):
     return edges, f_i2, f_i1i3, n_seg
 
 
-@njit(cache=True, parallel=True)
-def _derived(states, P, full, n_chunks):
-    """:func:`sample_outputs` of each member (members x times x N_STATE), chunked in time."""
-    n_b, n_t = states.shape[0], states.shape[1]
-    out = np.empty((n_b, n_t, len(SAMPLE_COLUMNS)))
+@njit(cache=True, nogil=True)
+def _derived_jobs(lo, hi, states, P, full, n_chunks, out):
+    """:func:`sample_outputs` of jobs ``lo <= job < hi`` into ``out`` (members x times x
+    columns): job = member x ``n_chunks`` + chunk of time (:func:`_derived`)."""
+    n_t = states.shape[1]
     chunk = (n_t + n_chunks - 1) // n_chunks
-    for job in prange(n_b * n_chunks):
+    for job in range(lo, hi):
         b = job // n_chunks
-        lo = (job % n_chunks) * chunk
-        hi = min(n_t, lo + chunk)
-        if lo < hi:
-            sample_outputs_into(states[b, lo:hi], full, P[b], out[b, lo:hi])  # in place: no shape check to compile
+        t_lo = (job % n_chunks) * chunk
+        t_hi = min(n_t, t_lo + chunk)
+        if t_lo < t_hi:
+            sample_outputs_into(states[b, t_lo:t_hi], full, P[b], out[b, t_lo:t_hi])  # in place: no shape check to compile
+
+
+def _derived(states, P, full: bool, n_chunks: int) -> np.ndarray:
+    """:func:`sample_outputs` of each member (members x times x N_STATE), chunked in time,
+    the chunks in parallel threads (:func:`buccalmass.threads.run_ranges`)."""
+    from .threads import run_ranges
+
+    out = np.empty((states.shape[0], states.shape[1], len(SAMPLE_COLUMNS)))
+    run_ranges(_derived_jobs, states.shape[0] * n_chunks, states, P, bool(full), int(n_chunks), out)
     return out
 
 

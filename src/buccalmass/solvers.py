@@ -270,6 +270,7 @@ class DormandPrince:
     def solve(self, problem: Problem) -> RawSolution:
         from .dynamics import N_STATE
         from . import dopri
+        from .threads import run_ranges
 
         n, t_out = problem.n, problem.time
         full = not problem.summary_only
@@ -285,9 +286,9 @@ class DormandPrince:
         step = self.chunk if problem.progress is not None else n
         for lo in range(0, n, step):
             hi = min(n, lo + step)
-            dopri.run_members(
-                problem.P[lo:hi], problem.y0[lo:hi], problem.edges[lo:hi], problem.f_i2[lo:hi], problem.f_i1i3[lo:hi],
-                problem.n_seg[lo:hi], t_out, problem.tolerances.rtol, atol, self.max_steps, not full,
+            run_ranges(
+                dopri.run_members, hi - lo, problem.P[lo:hi], problem.y0[lo:hi], problem.edges[lo:hi], problem.f_i2[lo:hi],
+                problem.f_i1i3[lo:hi], problem.n_seg[lo:hi], t_out, problem.tolerances.rtol, atol, self.max_steps, not full,
                 states[lo:hi] if full else states, works[lo:hi], carries[lo:hi],
             )
             if problem.progress is not None:

@@ -1,8 +1,8 @@
 """Compiled closed-loop integration: the package's one step loop with the controller as one more input, batched.
 
-One member is integrated by :func:`_member`; :func:`run_batch` maps it over members with
-``numba.prange`` (threads, no pickling).  There is no integrator here: :func:`_member` is an
-outer loop around :func:`buccalmass.dopri.integrate` (the package's one Dormand-Prince 5(4)
+One member is integrated by :func:`_member`; :func:`run_batch` maps it over a range of members,
+and ranges run in parallel threads (:func:`buccalmass.threads.run_ranges`; no pickling).  There
+is no integrator here: :func:`_member` is an outer loop around :func:`buccalmass.dopri.integrate` (the package's one Dormand-Prince 5(4)
 step loop, Hairer, Norsett & Wanner, *Solving ODEs I*, §II.5-6, the same one the open loop's
 :func:`buccalmass.dopri.advance` runs per stimulus segment), called with this module's rates
 function :func:`_rates` (the quasi-static form with the load and the grasp state,
@@ -29,7 +29,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
 from .. import dopri
 from ..dopri import C_J_OUT, C_NEED_K1, C_NFEV, C_PEAK, C_STEPS, C_T, first_sample, fresh_carry, integrate
@@ -255,13 +255,14 @@ def _member(p, y0, neuron_init, comp_signal, comp_arg, comp_sign, thr_on, thr_of
     info[7] = n_located
 
 
-@njit(cache=True, parallel=True)
-def run_batch(P, Y0, neuron_init, comp_signal, comp_arg, comp_sign, THR_ON, THR_OFF, terms, term_owner, input_times, input_values,
-              motor, load_kind, lp, load_neuron, grasp_tau, stall_time, duration, t_out, rtol, atol, max_steps, summary_only,
-              states, drive, ev_t, ev_n, ev_v, info):
-    """:func:`_member` over the rows of ``P`` (parameters), ``THR_ON``/``THR_OFF`` (thresholds) in parallel."""
-    nb = P.shape[0]
-    for b in prange(nb):
+@njit(cache=True, nogil=True)
+def run_batch(lo, hi, P, Y0, neuron_init, comp_signal, comp_arg, comp_sign, THR_ON, THR_OFF, terms, term_owner, input_times,
+              input_values, motor, load_kind, lp, load_neuron, grasp_tau, stall_time, duration, t_out, rtol, atol, max_steps,
+              summary_only, states, drive, ev_t, ev_n, ev_v, info):
+    """:func:`_member` for rows ``lo <= b < hi`` of ``P`` (parameters), ``THR_ON``/``THR_OFF``
+    (thresholds); the GIL is released (ranges of members in parallel threads,
+    :func:`buccalmass.threads.run_ranges`)."""
+    for b in range(lo, hi):
         # summary_only as a run-time flag (as in dopri.run_members), not a literal per branch: one
         # compiled _member instead of two (about 15 s less compiling on 2 cores), the same arithmetic
         _member(P[b], Y0[b], neuron_init, comp_signal, comp_arg, comp_sign, THR_ON[b], THR_OFF[b], terms, term_owner, input_times,
@@ -270,14 +271,12 @@ def run_batch(P, Y0, neuron_init, comp_signal, comp_arg, comp_sign, THR_ON, THR_
                 ev_v[b], info[b])
 
 
-@njit(cache=True, parallel=True)
-def sample_mechanics(states, t_out, load_kind, lp, attached, P):
-    """Derived quantities at each sample of each member: columns v [m/s], f_I1I3 [N], load [N],
-    f_I1I3 active part [N], f_I2 [N], f_hinge [N] (in a stick zone the reaction that holds the
-    sphere), Y [m], r [m]."""
-    nb, nt = states.shape[0], states.shape[1]
-    out = np.empty((nb, nt, 8))
-    for job in prange(nb * nt):
+@njit(cache=True, nogil=True)
+def _mechanics_jobs(lo, hi, states, t_out, load_kind, lp, attached, P, out):
+    """Derived quantities of jobs ``lo <= job < hi`` (job = member x samples + sample) into
+    ``out`` (members x samples x 8; columns of :func:`sample_mechanics`)."""
+    nt = states.shape[1]
+    for job in range(lo, hi):
         b = job // nt
         i = job % nt
         if math.isnan(states[b, i, 0]):
@@ -299,4 +298,14 @@ def sample_mechanics(states, t_out, load_kind, lp, attached, P):
         out[b, i, 5] = f_hinge
         out[b, i, 6] = res[4]
         out[b, i, 7] = kinematics(y[S_X], p)[1]
+
+
+def sample_mechanics(states, t_out, load_kind, lp, attached, P) -> np.ndarray:
+    """Derived quantities at each sample of each member: columns v [m/s], f_I1I3 [N], load [N],
+    f_I1I3 active part [N], f_I2 [N], f_hinge [N] (in a stick zone the reaction that holds the
+    sphere), Y [m], r [m]."""
+    from ..threads import run_ranges
+
+    out = np.empty((states.shape[0], states.shape[1], 8))
+    run_ranges(_mechanics_jobs, states.shape[0] * states.shape[1], states, t_out, load_kind, lp, attached, P, out)
     return out

@@ -17,6 +17,7 @@ import xarray as xr
 from ..dynamics import S_A_I1I3, S_A_I2, S_FM, S_X, initial_state
 from ..errors import InputError, SolverError
 from ..params import Parameters, record_array
+from ..threads import run_ranges
 from .kernel import N_INFO, OK, STALLED, STATUS_MESSAGES, STATUS_NAMES, run_batch, sample_mechanics
 from .logic import N_LOOP_STATE, S_GRASP
 from .spec import CompiledController, Controller, Load, compile_controller, load_controller, load_load
@@ -61,8 +62,8 @@ def _integrate_compiled(cc: CompiledController, P: np.ndarray, duration: float, 
     ev_n = np.full((n, max_events), -1, dtype=np.int64)
     ev_v = np.zeros((n, max_events), dtype=np.int8)
     info = np.zeros((n, N_INFO))
-    run_batch(
-        P, Y0, cc.neuron_init, cc.comp_signal, cc.comp_arg, cc.comp_sign, cc.thr_on, cc.thr_off, cc.terms, cc.term_owner,
+    run_ranges(
+        run_batch, n, P, Y0, cc.neuron_init, cc.comp_signal, cc.comp_arg, cc.comp_sign, cc.thr_on, cc.thr_off, cc.terms, cc.term_owner,
         cc.input_times, cc.input_values, cc.motor, cc.load_kind, cc.load_params, cc.load_neuron, cc.grasp_tau, cc.stall_time,
         float(duration), t_out, float(rtol), rtol * LOOP_STATE_SCALE, int(max_steps), bool(summary_only),
         states, drive, ev_t, ev_n, ev_v, info,

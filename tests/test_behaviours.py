@@ -230,6 +230,22 @@ def test_batch_members_cut_at_their_own_duration(behaviours):
         assert float(run["x_bml"][-1]) == pytest.approx(float(alone["x_bml"][-1]), abs=1e-5)
 
 
+def test_sensitivity_numbers_from_arrays_equal_the_cut_datasets(params, behaviours):
+    # the sensitivity tables take peaks and verdicts from the solve layer's arrays; they must be the
+    # numbers of the Datasets cut per member (_simulate_members), exactly: one cut rule, one quadrature
+    from buccalmass.analysis.behaviours import _batch_verdicts, _simulate_members, i1i3_force_verdict
+    from buccalmass.recordings import recording_to_stimulus
+    from buccalmass.recordings.synth import EMG_CHANNEL, ENG_CHANNEL
+
+    pair = [behaviours[2], behaviours[11]]  # 7.99 s bite and 5.31 s swallow (seed 0): one cut at its own end
+    peaks, verdicts = _batch_verdicts(pair, params)
+    runs = _simulate_members([recording_to_stimulus(b.recording, EMG_CHANNEL, ENG_CHANNEL)[0] for b in pair], params,
+                             "quasi-static", [b.recording.duration_s for b in pair])
+    assert peaks == [float(r["x_bml"].max()) for r in runs]
+    assert verdicts == [i1i3_force_verdict(float(r["i1i3_active_impulse_ns"]), float(r["i1i3_active_time_s"])) for r in runs]
+    assert verdicts == ["protracts", "retracts"]  # measured from this code (the default set's bite and swallow)
+
+
 def test_large_unit_onset_earlier_in_every_bite(summary):
     # paper Fig 6 caption: earlier relative to I2 in all 9 bites than in all 6 swallows;
     # relative = phase of the I2 burst (module docstring).  Holds by construction of the

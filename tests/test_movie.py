@@ -13,7 +13,7 @@ from buccalmass.plotting import cutaway
 from cli_helpers import run_cli as run
 
 STIM = "time_s,i2_hz,i1i3_hz\n0,20,0\n1.5,20,20\n3,0,20\n4,0,0\n"  # 4 s: I2 protracts, I1/I3 joins
-FPS, SPEED = 5.0, 1.0
+FPS, SPEED = 2.5, 1.0  # 10 frames per movie: enough for the frame count, first and peak frames
 
 
 

@@ -203,14 +203,31 @@ _TRUTH_FIELDS = ("behaviour", "seed", "cycle_s", "i2_on_s", "i2_off_s", "peak_pr
                  "large_onset_s", "emg_burst_amplitude_v", "eng_gain")
 
 
-def _cut_at(run: xr.Dataset, duration: float) -> xr.Dataset:
-    """``run`` up to ``duration`` [s]: its samples at t <= duration and, if the last is earlier,
-    one more at ``duration`` linearly interpolated between the samples around it."""
-    t = run["time"].values
+def _cut_rule(t: np.ndarray, duration: float) -> tuple[int, float | None]:
+    """How a run sampled at ``t`` [s] is cut at ``duration`` [s]: ``(j, w)``, keep the samples
+    ``0 .. j-1`` (those at t <= duration) and, unless ``w`` is None (the last kept sample is at
+    the duration, or there is none after it), one more at ``duration``: (1 - w) x sample j-1 +
+    w x sample j, linear interpolation."""
     j = int(np.searchsorted(t, duration + 1e-12, side="right"))  # samples at t <= duration
     if t[j - 1] >= duration - 1e-12 or j == t.size:
+        return j, None
+    return j, (duration - t[j - 1]) / (t[j] - t[j - 1])
+
+
+def _cut_series(y: np.ndarray, j: int, w: float | None) -> np.ndarray:
+    """A time course (last axis time) cut by :func:`_cut_rule`'s ``(j, w)``."""
+    if w is None:
+        return y[..., :j]
+    return np.concatenate([y[..., :j], (1.0 - w) * y[..., j - 1:j] + w * y[..., j:j + 1]], axis=-1)
+
+
+def _cut_at(run: xr.Dataset, duration: float) -> xr.Dataset:
+    """``run`` up to ``duration`` [s]: its samples at t <= duration and, if the last is earlier,
+    one more at ``duration`` linearly interpolated between the samples around it (:func:`_cut_rule`)."""
+    t = run["time"].values
+    j, w = _cut_rule(t, duration)
+    if w is None:
         return run.isel(time=slice(0, j))
-    w = (duration - t[j - 1]) / (t[j] - t[j - 1])
     part = run.isel(time=slice(0, j + 1)).copy(deep=True)
     for name, var in part.data_vars.items():
         if "time" in var.dims and np.issubdtype(var.dtype, np.floating):
@@ -596,11 +613,26 @@ DEFAULT_I2_DRIVE_HZ = 20.0
 
 
 def _batch_verdicts(behaviours: Sequence[SyntheticBehaviour], params: Parameters) -> tuple[list[float], list[str]]:
-    """(peaks [BML], verdicts of the paper's criterion) of behaviours, in one batch."""
-    runs = _simulate_members([recording_to_stimulus(b.recording, EMG_CHANNEL, ENG_CHANNEL)[0] for b in behaviours], params,
-                             "quasi-static", [b.recording.duration_s for b in behaviours])
-    return ([float(r["x_bml"].max()) for r in runs],
-            [i1i3_force_verdict(float(r["i1i3_active_impulse_ns"]), float(r["i1i3_active_time_s"])) for r in runs])
+    """(peaks [BML], verdicts of the paper's criterion) of behaviours, in one batch.
+
+    The numbers of :func:`_simulate_members` (the same batch, each member cut at its own
+    duration by :func:`_cut_rule`, the active quadrature of :func:`active_summary` on the cut
+    samples) from the solve layer's plain arrays (``output="arrays"``): a sensitivity table has
+    ~100 members and needs two numbers of each, not a Dataset each."""
+    params = params or Parameters.default()
+    durations = [float(b.recording.duration_s) for b in behaviours]
+    stimuli = [recording_to_stimulus(b.recording, EMG_CHANNEL, ENG_CHANNEL)[0] for b in behaviours]
+    out = simulate(stimuli, params, form="quasi-static", duration=max(durations), output="arrays")
+    t, a0 = out["time"], params["activation_offset"]
+    peaks, verdicts = [], []
+    for b, d in enumerate(durations):
+        j, w = _cut_rule(t, d)
+        t_cut = np.array(t[:j]) if w is None else np.append(t[:j], d)  # writable, contiguous: one compiled signature
+        x, a, f = (np.ascontiguousarray(_cut_series(out[name][b], j, w)) for name in ("x_bml", "a_i1i3", "f_i1i3_active_n"))
+        active, active_t = active_summary(t_cut, a - a0, f)
+        peaks.append(float(np.nanmax(x)))
+        verdicts.append(i1i3_force_verdict(float(active), float(active_t)))
+    return peaks, verdicts
 
 
 def i2_drive_sensitivity(seed: int = 0, params: Parameters | None = None, levels_hz: Sequence[float] = I2_DRIVE_LEVELS_HZ) -> dict:

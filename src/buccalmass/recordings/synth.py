@@ -87,6 +87,7 @@ from __future__ import annotations
 
 import json
 from dataclasses import asdict, dataclass, field
+from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
@@ -178,13 +179,20 @@ class SyntheticBehaviour:
     truth: GroundTruth
 
 
+@lru_cache(maxsize=16)
+def _bandpass(fs: float, lo: float, hi: float) -> np.ndarray:
+    """Second-order Butterworth band-pass ``lo``-``hi`` [Hz] at ``fs`` [Hz], second-order sections
+    (designed once per band: a behaviour filters three noises, a Fig 6 report ~100 behaviours)."""
+    from scipy.signal import butter
+
+    return butter(2, [lo, min(hi, 0.45 * fs)], btype="bandpass", fs=fs, output="sos")
+
+
 def _bandpass_noise(rng, n, fs, band, sd):
-    from scipy.signal import butter, sosfiltfilt
+    from scipy.signal import sosfiltfilt
 
     white = rng.standard_normal(n)
-    lo, hi = band
-    sos = butter(2, [lo, min(hi, 0.45 * fs)], btype="bandpass", fs=fs, output="sos")
-    x = sosfiltfilt(sos, white)
+    x = sosfiltfilt(_bandpass(float(fs), float(band[0]), float(band[1])).copy(), white)  # a copy: the cached design stays as designed
     return x * (sd / x.std())
 
 

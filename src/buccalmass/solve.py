@@ -259,8 +259,9 @@ def _derived_jobs(lo, hi, states, P, full, n_chunks, out):
 
 
 def _derived(states, P, full: bool, n_chunks: int) -> np.ndarray:
-    """:func:`sample_outputs` of each member (members x times x N_STATE), chunked in time,
-    the chunks in parallel threads (:func:`buccalmass.threads.run_ranges`)."""
+    """:func:`sample_outputs` of each member's states (members x times x N_STATE) ->
+    members x times x ``len(SAMPLE_COLUMNS)``, chunked in time, the chunks in parallel threads
+    (:func:`buccalmass.threads.run_ranges`)."""
     from .threads import run_ranges
 
     out = np.empty((states.shape[0], states.shape[1], len(SAMPLE_COLUMNS)))

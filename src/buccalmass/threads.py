@@ -27,12 +27,13 @@ from typing import Callable
 __all__ = ["run_ranges", "ranges", "CHUNKS_PER_THREAD"]
 
 #: Blocks of jobs per thread (:func:`run_ranges`): enough to even out members of unequal cost,
-#: few enough that handing out a block (~10 us) costs nothing next to integrating a member (~0.3 ms).
+#: few enough to cost nothing next to integrating a member (~0.3 ms): a whole call with an empty
+#: kernel, two threads, 2-64 jobs, took 21-23 us.
 CHUNKS_PER_THREAD = 4
 
 
 def ranges(n: int, k: int) -> list[tuple[int, int]]:
-    """``0 .. n`` in ``k`` contiguous ranges whose lengths differ by at most one (empty ones dropped).
+    """``0 .. n`` in ``min(k, n)`` contiguous ranges whose lengths differ by at most one.
 
     >>> ranges(10, 3)
     [(0, 3), (3, 6), (6, 10)]
@@ -40,7 +41,7 @@ def ranges(n: int, k: int) -> list[tuple[int, int]]:
     [(0, 1), (1, 2)]
     """
     k = max(1, min(int(k), int(n)))
-    return [(i * n // k, (i + 1) * n // k) for i in range(k) if (i + 1) * n // k > i * n // k]
+    return [(i * n // k, (i + 1) * n // k) for i in range(k)]
 
 
 def run_ranges(kernel: Callable, n: int, *args, threads: int | None = None) -> None:

@@ -2,8 +2,9 @@
 
 One member is integrated by :func:`_member`; :func:`run_batch` maps it over a range of members,
 and ranges run in parallel threads (:func:`buccalmass.threads.run_ranges`; no pickling).  There
-is no integrator here: :func:`_member` is an outer loop around :func:`buccalmass.dopri.integrate` (the package's one Dormand-Prince 5(4)
-step loop, Hairer, Norsett & Wanner, *Solving ODEs I*, §II.5-6, the same one the open loop's
+is no integrator here: :func:`_member` is an outer loop around
+:func:`buccalmass.dopri.integrate` (the package's one Dormand-Prince 5(4) step loop, Hairer,
+Norsett & Wanner, *Solving ODEs I*, §II.5-6, the same one the open loop's
 :func:`buccalmass.dopri.advance` runs per stimulus segment), called with this module's rates
 function :func:`_rates` (the quasi-static form with the load and the grasp state,
 :func:`buccalmass.control.logic.loop_rates`) and switching function :func:`_comparators`:

@@ -45,6 +45,7 @@ from .schema import build_arrays, build_dataset
 from .solvers import DormandPrince, Problem, RawSolution, Tolerances, default_solver
 from .stimulus import Stimulus
 from .summary import active_summary, i1i3_protracts, protraction_summary
+from .threads import run_ranges
 from .timegrid import MAX_OUTPUT_SAMPLES, output_grid, run_duration
 
 if TYPE_CHECKING:  # annotations only: xarray is imported where a Dataset is built (schema.build_dataset)
@@ -262,8 +263,6 @@ def _derived(states, P, full: bool, n_chunks: int) -> np.ndarray:
     """:func:`sample_outputs` of each member's states (members x times x N_STATE) ->
     members x times x ``len(SAMPLE_COLUMNS)``, chunked in time, the chunks in parallel threads
     (:func:`buccalmass.threads.run_ranges`)."""
-    from .threads import run_ranges
-
     out = np.empty((states.shape[0], states.shape[1], len(SAMPLE_COLUMNS)))
     run_ranges(_derived_jobs, states.shape[0] * n_chunks, states, P, bool(full), int(n_chunks), out)
     return out

@@ -215,10 +215,8 @@ def _cut_rule(t: np.ndarray, duration: float) -> tuple[int, float | None]:
 
 
 def _cut_series(y: np.ndarray, j: int, w: float | None) -> np.ndarray:
-    """A time course (last axis time) cut by :func:`_cut_rule`'s ``(j, w)``."""
-    if w is None:
-        return y[..., :j]
-    return np.concatenate([y[..., :j], (1.0 - w) * y[..., j - 1:j] + w * y[..., j:j + 1]], axis=-1)
+    """One member's time course (1-D) cut by :func:`_cut_rule`'s ``(j, w)``."""
+    return y[:j] if w is None else np.append(y[:j], (1.0 - w) * y[j - 1] + w * y[j])
 
 
 def _cut_at(run: xr.Dataset, duration: float) -> xr.Dataset:

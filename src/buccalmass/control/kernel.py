@@ -38,6 +38,7 @@ from ..dynamics import S_X
 from ..forces import axial_forces, kinematics
 from ..hinge import protraction_weight
 from ..muscle import active_fraction
+from ..threads import run_ranges
 from .logic import (
     MAX_SWEEPS,
     N_LOOP_STATE,
@@ -305,8 +306,6 @@ def sample_mechanics(states, t_out, load_kind, lp, attached, P) -> np.ndarray:
     """Derived quantities at each sample of each member: columns v [m/s], f_I1I3 [N], load [N],
     f_I1I3 active part [N], f_I2 [N], f_hinge [N] (in a stick zone the reaction that holds the
     sphere), Y [m], r [m]."""
-    from ..threads import run_ranges
-
     out = np.empty((states.shape[0], states.shape[1], 8))
     run_ranges(_mechanics_jobs, states.shape[0] * states.shape[1], states, t_out, load_kind, lp, attached, P, out)
     return out

@@ -105,6 +105,28 @@ def test_an_interrupt_during_import_locking_waits_until_it_is_safe():
     assert out == ["held back", "raised SIGINT"]
 
 
+def test_an_interrupt_during_a_numba_compile_waits_for_the_compile_step():
+    # Raised inside numba's compiler, an interruption could leave a library marked finalized
+    # without machine code ("no compiled object yet for <Library ...>", exit 1, or a crash at exit:
+    # seen in the first seconds of a cold `simulate`).  Held while numba's compiler lock is held
+    # (as by a compile), it is raised by the watch once the lock is released.
+    out = _run_script("""
+        from numba.core.compiler_lock import global_compiler_lock
+        from buccalmass.signals import Interrupted, install_handlers
+        install_handlers()
+        try:
+            with global_compiler_lock:
+                os.kill(os.getpid(), signal.SIGINT)
+                time.sleep(0.5)
+                print("compile step finished")
+            time.sleep(5)
+            print("not reached")
+        except Interrupted as exc:
+            print("raised", exc.signal_name)
+    """)
+    assert out == ["compile step finished", "raised SIGINT"]
+
+
 def test_an_interrupt_swallowed_by_a_callback_is_raised_again():
     # Python swallows an exception raised in a garbage-collector callback (Dask's scheduler
     # installs one), a __del__ or a weakref callback: before this, a Ctrl-C landing there printed

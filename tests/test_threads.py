@@ -88,3 +88,22 @@ def test_a_forked_process_gets_its_own_pool():
         child.kill()
     assert not alive and child.exitcode == 0
     assert queue.get(timeout=5) == 100
+
+
+def test_the_first_call_with_new_types_runs_its_first_block_alone_in_the_calling_thread():
+    # numba compiles (or loads its cache) in that call: in one thread, never two at once
+    import time
+
+    calls = []
+
+    def kernel(lo, hi, a):
+        start = time.monotonic()
+        time.sleep(0.01)
+        calls.append((lo, threading.current_thread() is threading.main_thread(), start, time.monotonic()))
+
+    for dtype in (np.float64, np.float32):  # new types each time (a new compiled version for numba)
+        calls.clear()
+        run_ranges(kernel, 8, np.zeros(3, dtype=dtype), threads=2)
+        first = min(calls, key=lambda c: c[2])
+        assert first[0] == 0 and first[1]  # block 0, in the caller's thread ...
+        assert all(c[2] >= first[3] for c in calls if c is not first)  # ... before any other block started

@@ -124,7 +124,22 @@ def _raise_when_safe(frame) -> None:
     if _in_import_bookkeeping(frame):
         signal.setitimer(signal.ITIMER_REAL, RETRY_S, WATCH_S)  # -> _retry, in the main thread
         return
+    if _in_numba_compile():
+        return  # the watch (every WATCH_S) tries again; the compile step ends first
     raise Interrupted(_received[0])
+
+
+def _in_numba_compile() -> bool:
+    """True while this thread holds numba's compiler lock (it compiles, or loads from its cache).
+
+    An exception raised inside numba's compiler can be half-handled there: a library marked
+    finalized without its machine code, then "no compiled object yet for <Library ...>" (exit 1)
+    or a crash at exit instead of exit 130, about one Ctrl-C in eight in the first seconds of a
+    cold ``buccalmass simulate`` (before and after the batch kernels moved to threads).  The
+    interruption waits for the compile step to end (on a cold start up to ~20 s for the
+    closed-loop kernel), then is raised as always."""
+    lock = sys.modules.get("numba.core.compiler_lock")
+    return lock is not None and lock.global_compiler_lock.is_locked()
 
 
 def interruption_in(exc: BaseException | None) -> "Interrupted | None":

@@ -24,6 +24,8 @@ import os
 from concurrent.futures import ThreadPoolExecutor
 from typing import Callable
 
+import numpy as np
+
 __all__ = ["run_ranges", "ranges", "CHUNKS_PER_THREAD"]
 
 #: Blocks of jobs per thread (:func:`run_ranges`): enough to even out members of unequal cost,
@@ -52,7 +54,9 @@ def run_ranges(kernel: Callable, n: int, *args, threads: int | None = None) -> N
     ``threads``: how many (default :func:`numba.get_num_threads`); one: a single call
     ``kernel(0, n, *args)`` in the calling thread.  Otherwise the calling thread and
     ``threads - 1`` threads of a pool kept by the process (:func:`_pool`) take blocks until none
-    is left; an exception in any block is raised here after every thread has stopped.
+    is left (the first call with new argument types runs its first block alone, so that numba
+    compiles in one thread); an exception in any block is raised here after every thread has
+    stopped.
     """
     if n <= 0:
         return
@@ -66,6 +70,14 @@ def run_ranges(kernel: Callable, n: int, *args, threads: int | None = None) -> N
     # dynamic schedule: CHUNKS_PER_THREAD blocks per thread, each thread taking the next block
     # when it is done (members differ in cost: a bite takes more steps than a swallow)
     blocks = iter(ranges(n, threads * CHUNKS_PER_THREAD))
+    key = _types_key(kernel, args)
+    if key not in _SEEN:
+        # the first call with these types: its first block alone, in this thread, so that numba
+        # compiles (or loads from its cache) in one thread only.  A Ctrl-C that cut a compile short
+        # in one thread while another went on compiling left numba's state half-built: "No object
+        # yet for Library ..." or a crash at exit instead of exit 130 (tests/test_threads.py)
+        kernel(*next(blocks), *args)
+        _SEEN.add(key)
 
     def work():
         for lo, hi in blocks:  # next() on a list iterator is atomic under the GIL
@@ -79,6 +91,19 @@ def run_ranges(kernel: Callable, n: int, *args, threads: int | None = None) -> N
     finally:
         for future in futures:
             future.result()
+
+
+def _types_key(kernel: Callable, args: tuple) -> tuple:
+    """``kernel`` and its arguments' types as numba tells them apart (an array's dtype,
+    dimensions, layout and write flag; a scalar's Python type): one key per compiled version.
+    Not numba's own ``typeof``: for a parameter record it takes ~0.3 ms, as long as a small batch."""
+    return (id(kernel), tuple(
+        (a.dtype, a.ndim, a.flags.c_contiguous, a.flags.f_contiguous, a.flags.writeable) if isinstance(a, np.ndarray) else type(a)
+        for a in args))
+
+
+#: Kernels and argument types :func:`run_ranges` has run in this process (:func:`_types_key`).
+_SEEN: set = set()
 
 
 _POOL: tuple[int, int, ThreadPoolExecutor] | None = None  # (process id, threads, pool)

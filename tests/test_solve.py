@@ -92,6 +92,42 @@ def test_plain_arrays_are_the_datasets_variables_member_first():
         simulate(stimuli[0], **QS, output="numpy")
 
 
+def test_radau_with_direct_lapack_calls_takes_scipys_own_steps_bit_for_bit(monkeypatch):
+    # solvers._direct_lapack gives SciPy's Radau its LU factorisation and solve as direct calls of
+    # the LAPACK routines scipy.linalg.lu_factor/lu_solve call (getrf, getrs), with the same
+    # arguments: every step, every sample and the self-check's tighter run must be the same bits
+    from buccalmass import solvers
+
+    stimulus = parse_pulses("i2=20@0-1;i1i3=20@0.5-1")
+    direct = simulate(stimulus, duration=1.0)  # the full form, Radau, checked against a tighter run
+    monkeypatch.setattr(solvers, "_direct_lapack", lambda solver: None)  # SciPy's own functions
+    scipys = simulate(stimulus, duration=1.0)
+    assert int(direct.steps) == int(scipys.steps) > 10
+    for name in direct.data_vars:
+        assert np.array_equal(direct[name].values, scipys[name].values, equal_nan=direct[name].dtype.kind == "f"), name
+
+
+def test_direct_lapack_refuses_what_scipys_lu_refuses():
+    # a non-finite matrix or right-hand side is a ValueError, as in scipy.linalg (the SciPy
+    # driver turns it into the member's solver_failed status)
+    from scipy.integrate import Radau
+    from scipy.linalg import lu_factor
+
+    from buccalmass import solvers
+
+    solver = Radau(lambda t, y: -y, 0.0, np.ones(3), 1.0)
+    solvers._direct_lapack(solver)
+    assert "_direct_lapack" in solver.lu.__qualname__ and "_direct_lapack" in solver.solve_lu.__qualname__
+    bad = np.eye(3)
+    bad[1, 2] = np.nan
+    for call in (lambda: solver.lu(bad.copy()), lambda: lu_factor(bad.copy()),
+                 lambda: solver.solve_lu(solver.lu(np.eye(3)), np.array([1.0, np.inf, 0.0]))):
+        with pytest.raises(ValueError, match="infs or NaNs"):
+            call()
+    x = solver.solve_lu(solver.lu(np.array([[2.0, 1.0, 0.0], [1.0, 3.0, 1.0], [0.0, 1.0, 4.0]])), np.array([3.0, 5.0, 5.0]))
+    assert np.allclose(x, 1.0)  # independent: the system's solution is (1, 1, 1) by substitution
+
+
 def test_output_grid_is_uniform_at_dt_whatever_the_breakpoints():
     # breakpoints off the 1-ms grid, as in a converted recording (issue 13: no sample 1e-15 s after another)
     stim = Stimulus([0.0, 0.10037, 0.2500001, 0.61], [20.0, 10.0, 0.0, 0.0], [0.0, 5.0, 20.0, 0.0])

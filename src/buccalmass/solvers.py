@@ -21,6 +21,7 @@ error of state i is kept below ``rtol |y_i| + atol_scale * scale_i``, with
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass, replace
 from typing import Callable, ClassVar
 
@@ -227,6 +228,8 @@ def _segment(method, fun, t0, t1, y0, t_eval, states, rows, tolerances, max_step
 
     cls = {"Radau": _Radau, "DOP853": _DOP853}[method]
     solver = cls(fun, float(t0), y0, float(t1), rtol=tolerances.rtol, atol=tolerances.atol, max_step=max_step)
+    if method == "Radau":
+        _direct_lapack(solver)
     i = 0
     steps = 0
     while solver.status == "running":
@@ -244,6 +247,53 @@ def _segment(method, fun, t0, t1, y0, t_eval, states, rows, tolerances, max_step
     if not np.all(np.isfinite(y)):
         return False, y, f"{method}: state is not finite at t = {t1:.6g} s", (steps, solver.nfev)
     return True, y, "", (steps, solver.nfev)
+
+
+def _direct_lapack(solver) -> None:
+    """Give SciPy's Radau the LU factorisation and solve it uses (``scipy.linalg.lu_factor``
+    with ``overwrite_a``, ``lu_solve`` with ``overwrite_b``, finite inputs checked) as direct
+    calls of the same LAPACK routines (getrf, getrs), so the steps and their results are the
+    same, bit for bit (tests/test_solve.py).  On this model's 5 states the two functions'
+    argument handling, not LAPACK, was most of their cost, at ~7 calls a step: a converted
+    recording's full-form run takes 0.7x the time, an 8-s protocol 0.85x (docs/performance.md,
+    "Fifth pass").  A sparse Jacobian keeps SciPy's own (``splu``)."""
+    from scipy.linalg import LinAlgWarning
+
+    def lu(A):
+        solver.nlu += 1
+        if not np.isfinite(A).all():
+            raise ValueError("array must not contain infs or NaNs")
+        lu_, piv, info = _lapack("getrf", A)(A, overwrite_a=True)
+        if info < 0:
+            raise ValueError(f"illegal value in {-info}th argument of internal getrf (lu_factor)")
+        if info > 0:
+            warnings.warn(f"Diagonal number {info} is exactly zero. Singular matrix.", LinAlgWarning, stacklevel=2)
+        return lu_, piv
+
+    def solve_lu(LU, b):
+        lu_, piv = LU
+        if not np.isfinite(b).all():
+            raise ValueError("array must not contain infs or NaNs")
+        x, info = _lapack("getrs", lu_, b)(lu_, piv, b, trans=0, overwrite_b=True)
+        if info != 0:
+            raise ValueError(f"illegal value in {-info}th argument of internal gesv|posv")
+        return x
+
+    if isinstance(getattr(solver, "J", None), np.ndarray):
+        solver.lu, solver.solve_lu = lu, solve_lu
+
+
+_LAPACK: dict = {}
+
+
+def _lapack(name: str, *arrays):
+    """SciPy's LAPACK routine ``name`` for the arrays' types (as ``get_lapack_funcs`` picks it), kept."""
+    key = (name, *(a.dtype.char for a in arrays))
+    if key not in _LAPACK:
+        from scipy.linalg.lapack import get_lapack_funcs
+
+        _LAPACK[key] = get_lapack_funcs((name,), arrays)[0]
+    return _LAPACK[key]
 
 
 #: With a progress callback, batches of at most this many members are integrated one by one with pauses.

@@ -172,8 +172,11 @@ def _converted(behaviour: str, seed: int):
     return recording_to_stimulus(synthesize_behaviour(behaviour, seed).recording, EMG_CHANNEL, ENG_CHANNEL)[0]
 
 
+@pytest.mark.slow  # the full form of a converted recording (~1,300 Radau restarts, twice): 5-15 s
 def test_default_run_accepts_the_converted_bite_of_issue_8(tmp_path, capsys):
-    # issue 8: synth --seed 11 -> convert -> simulate (full form, defaults) failed its cross-check
+    # issue 8: synth --seed 11 -> convert -> simulate (full form, defaults) failed its cross-check.
+    # The default run keeps the command path (test_cli.test_recording_path_end_to_end, quasi-static)
+    # and the warning's wording (test_form_difference_is_a_warning_naming_the_time)
     from test_cli import run
 
     rec, stim, out = tmp_path / "rec.csv", tmp_path / "STIM.csv", tmp_path / "run.csv"

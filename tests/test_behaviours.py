@@ -135,7 +135,7 @@ def test_fig6_checks_count_every_claim(summary):
 
     rows = fig6_checks(summary, Check)
     assert len(rows) == 7  # 2 mean peaks, 2 force counts, 2 attractor counts, the onset timing
-    assert all(r.verdict in ("yes", "**no**") for r in rows)  # every row counted
+    assert all(r.grade in ("met", "met within our tolerance", "not met") for r in rows)  # every row counted
     assert {r.paper for r in rows} >= {"7 of 9", "5 of 6"}
 
 

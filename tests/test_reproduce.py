@@ -55,7 +55,9 @@ def test_report_counts_every_claim(reproduction):
     main_table, _, fig6 = report.partition("## Fig 6")
     assert "| rest: I2 length / optimal | 0.95 |" in main_table
     c = s["report_counts"]
-    assert f"**{c['met']} of {c['met'] + c['not_met']} claims of the paper met, {c['not_met']} not met**" in main_table
+    total = c["met"] + c["met_within_tolerance"] + c["not_met"]
+    assert (f"**{c['met']} met, {c['met_within_tolerance']} met within our tolerance, {c['not_met']} not met, "
+            f"of {total} claims of the paper**") in main_table
     # the Fig 6 counts, the latency and Fig 7 are counted rows of the one table
     for row in ("| Fig 6: swallows in which I1/I3's active force is negative while it acts | 5 of 6 |",
                 "| I1/I3 latency at 20 Hz from rest [s] (§2.6) | 0.5 |", "| Fig 7c: I1/I3 maximal"):
@@ -89,9 +91,78 @@ def test_fig6_examples_as_movies(reproduction):
 def test_headline_counts():
     from buccalmass.reproduce import Check, headline
 
-    rows = [Check("a", "1", 1.0, 0.5, 1.5), Check("b", "1", 3.0, 0.5, 1.5), Check("c", "x", 0.45, 0.4, 0.5, calibrated=True),
-            Check("d", "—", 0.2)]
+    rows = [Check("a", "1.0", 1.0), Check("b", "1.0", 1.2, 0.5, 1.5), Check("b2", "1.0", 3.0, 0.5, 1.5),
+            Check("c", "x", 0.45, 0.4, 0.5, calibrated=True), Check("d", "—", 0.2)]
+    assert [r.grade for r in rows] == ["met", "met within our tolerance", "not met", "input", "shown"]
     text = headline(rows)
-    assert text.startswith("**1 of 2 claims of the paper met, 1 not met**; 1 inputs")
-    assert "1 shown without a paper value" in text and "Not met: b." in text
+    assert text.startswith("**1 met, 1 met within our tolerance, 1 not met, of 3 claims of the paper**; 1 inputs")
+    assert "1 shown without a paper value" in text and "Not met: b2." in text
+
+
+@pytest.mark.parametrize("text, count, band", [
+    ("0.56 ± 0.02 (in vivo)", False, (0.54, 0.58)),  # a mean ± SD: the band it spans
+    ("7 of 9", True, (7.0, 7.0)),  # a count as printed
+    ("0.5", False, (0.45, 0.55)),  # to the digit given: half a unit of the last digit either side
+    ("≈ 0.45", False, (0.445, 0.455)),
+    ("2.45", False, (2.445, 2.455)),
+    ("≤ 0.45", False, (None, 0.455)),
+    ("1 (at rest)", True, (1.0, 1.0)),
+    ("1 ('as quickly as')", False, None),  # a number with words: the row states its band
+    ("biting", False, None),
+])
+def test_stated_band_is_the_paper_precision(text, count, band):
+    from buccalmass.reproduce import stated_band
+
+    got = stated_band(text, count)
+    assert got == band if band is None else got == pytest.approx(band)
+
+
+def test_report_grades_the_claims_strictly(reproduction):
+    out, s = reproduction
+    claims = {c["quantity"]: c for c in s["claims"]}
+    c = s["report_counts"]
+    assert sum(x["grade"] in ("met", "met within our tolerance", "not met") for x in s["claims"]) == (
+        c["met"] + c["met_within_tolerance"] + c["not_met"])
+    # the claims the issue lists (paper Discussion, Fig 4f), each a row
+    over = claims["Discussion: 8 s at 20 Hz overestimates I2's activation against 5–6 s by"]
+    jaw = claims["Discussion: without jaw closing, I2's mechanical advantage over the model's"]
+    assert over["grade"] == "not met" and over["paper_band"] == [0.2, 0.3]  # paper: 20-30 %
+    assert 0.05 < over["model"][0] < over["model"][1] < 0.2  # measured from this code: +8 % and +17 %
+    assert jaw["grade"] == "not met" and jaw["paper_band"] == [0.45, 0.55]  # paper: "about half"
+    bites = claims["Discussion: a bite completes in under 7 s; closed-loop bites, period [s]"]
+    assert bites["grade"] == "not met" and min(bites["model"]) > 7.0  # paper: under 7 s; measured 9.7-9.9 s
+    assert claims["Fig 4f: I2 + I1/I3 (from the transition), static limit [BML]"]["grade"] == "met"  # >= 0.54
+    masses = [q for q in claims if q.startswith("§2.5: insensitive to the masses")]
+    assert len(masses) == 1
+    # wider bands than the paper's own precision grade as ours, not as met (issue 24's five)
+    for q in ("rest: I2 length / optimal", "I1/I3 latency at 20 Hz from rest [s] (§2.6)", "I1/I3 relaxation time constant [s]",
+              "Fig 6: mean peak protraction, bites [BML]"):
+        assert claims[q]["grade"] == "met within our tolerance", q
+        assert claims[q]["tolerance_reason"], q
+    report = (out / "report.md").read_text()
+    assert "| **not met** |" in report and "Not met: " in report.partition("\n\n| quantity")[0]
+
+
+def test_protocol_peaks_are_true_maxima(dynamic_runs):
+    from buccalmass.analysis.protocols import STIMULATION_S
+
+    # the sphere keeps moving after the 8 s of stimulation: the peak comes later and the run goes on past it
+    run = dynamic_runs.i2_only
+    assert STIMULATION_S < float(run.peak_time_s) < float(run.time[-1])
+    assert float(run.peak_protraction_bml) == pytest.approx(float(run.x_bml.max()), abs=1e-4)
+    assert float(run.peak_protraction_bml) > float(run.x_bml.sel(time=STIMULATION_S, method="nearest"))
+
+
+def test_model_md_retraction_root_matches_the_parameters(params):
+    """docs/model.md's root of the retraction cubic, against the root computed from the parameters."""
+    import pathlib
+    import re
+
+    import numpy as np
+
+    text = (pathlib.Path(__file__).parents[1] / "docs" / "model.md").read_text(encoding="utf-8")
+    stated = float(re.search(r"its one real root, ([\d.]+) mm", text).group(1))
+    roots = np.roots([params[f"hinge_b{k}"] for k in (4, 3, 2, 1)])
+    real = roots[np.abs(roots.imag) < 1e-9].real
+    assert real.size == 1 and stated == pytest.approx(1e3 * real[0], abs=0.005)
 

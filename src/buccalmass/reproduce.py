@@ -10,8 +10,9 @@ from __future__ import annotations
 
 import json
 import math
+import re
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any, Callable
 
@@ -20,56 +21,144 @@ import numpy as np
 from .io import atomic_directory, atomic_path, atomic_write_text
 from .params import Parameters
 
-__all__ = ["run_reproduction", "Check", "build_report", "headline"]
+__all__ = ["run_reproduction", "Check", "build_report", "headline", "stated_band", "grade_counts", "GRADES"]
+
+
+#: The three grades of a counted claim (:attr:`Check.grade`), and the two kinds of uncounted rows.
+MET, MET_TOLERANCE, NOT_MET = "met", "met within our tolerance", "not met"
+INPUT, SHOWN = "input", "shown"
+GRADES = (MET, MET_TOLERANCE, NOT_MET)
+
+_MEAN_SD = re.compile(r"^\s*(-?\d+(?:\.\d+)?)\s*±\s*(\d+(?:\.\d+)?)")
+_COUNT = re.compile(r"^\s*(\d+) of (\d+)\b")
+_NUMBER = re.compile(r"^\s*(≈|≤)?\s*(-?\d+(?:\.(\d+))?)\s*$")
+
+
+def stated_band(text: str, count: bool = False) -> tuple[float | None, float | None] | None:
+    """The range a value printed in the paper stands for, at the precision it is printed with.
+
+    * "m ± s" (a mean and its SD): [m − s, m + s];
+    * "k of n" (a count): exactly k;
+    * "v", "≈ v" (a number to the digit given): v ± half a unit of its last digit
+      ("0.5" → [0.45, 0.55], "≈ 0.45" → [0.445, 0.455], "2.45" → [2.445, 2.455]);
+      "≤ v": at most v + half a unit of its last digit; a count (``count``): exactly v.
+
+    None if ``text`` is not one of these (a qualitative claim: its row states its band).
+    """
+    m = _MEAN_SD.match(text)
+    if m:
+        mean, sd = float(m.group(1)), float(m.group(2))
+        return mean - sd, mean + sd
+    m = _COUNT.match(text)
+    if m:
+        return float(m.group(1)), float(m.group(1))
+    m = _NUMBER.match(text.split("(")[0] if count else text)
+    if m:
+        value = float(m.group(2))
+        half = 0.0 if count else 0.5 * 10.0 ** -len(m.group(3) or "")
+        return (None, value + half) if m.group(1) == "≤" else (value - half, value + half)
+    return None
+
+
+def _within(value, low, high) -> bool:
+    values = value if isinstance(value, tuple) else (value,)
+    if not all(isinstance(v, (int, float)) and math.isfinite(v) for v in values):
+        return False
+    return all((low is None or v >= low) and (high is None or v <= high) for v in values)
 
 
 @dataclass(frozen=True)
 class Check:
-    """One row of the report: a paper quantity against the model's value.
+    """One row of the report: a claim of the paper against the model's value.
 
-    ``low``/``high`` bound a numeric value, ``expected`` is a value that must be
-    matched exactly (for qualitative results), and ``calibrated`` marks a quantity
-    that the calibration fixed (docs/calibration.md): it is shown, not counted.
-    ``count`` shows the model value as an integer (a number of behaviours).
+    ``paper`` is the paper's value as printed; the band it stands for at the paper's own
+    precision is ``paper_low``/``paper_high`` when given, else :func:`stated_band` of
+    ``paper``.  ``low``/``high`` bound a wider band **we** set, with ``tolerance_reason``
+    (or ``note``) saying why.  ``expected`` is a value to be matched exactly (a qualitative
+    result).  ``calibrated`` marks a quantity the calibration fixed (docs/calibration.md):
+    shown, not counted.  ``count`` shows the model value as an integer.  ``model`` may be a
+    (smallest, largest) pair: the claim holds when both lie in the band.
+
+    :attr:`grade`: ``met`` (within the paper's band), ``met within our tolerance`` (outside
+    it, within ours), ``not met``; ``input`` and ``shown`` rows are not counted.
     """
 
     quantity: str
     paper: str
-    model: float | str
+    model: float | str | tuple
     low: float | None = None
     high: float | None = None
     note: str = ""
     expected: str | None = None
     calibrated: bool = False
     count: bool = False
+    paper_low: float | None = None
+    paper_high: float | None = None
+    tolerance_reason: str = ""
+
+    @property
+    def paper_band(self) -> tuple[float | None, float | None] | None:
+        if self.paper_low is not None or self.paper_high is not None:
+            return self.paper_low, self.paper_high
+        return stated_band(self.paper, self.count)
+
+    @property
+    def our_band(self) -> tuple[float | None, float | None] | None:
+        return (self.low, self.high) if self.low is not None or self.high is not None else None
+
+    @property
+    def grade(self) -> str:
+        if self.calibrated:
+            return INPUT
+        if self.expected is not None:
+            return MET if self.model == self.expected else NOT_MET
+        paper, ours = self.paper_band, self.our_band
+        if paper is None and ours is None:
+            return SHOWN
+        if paper is not None and _within(self.model, *paper):
+            return MET
+        if ours is not None and _within(self.model, *ours):
+            return MET_TOLERANCE
+        return NOT_MET
 
     @property
     def verdict(self) -> str:
-        if self.calibrated:
-            return "input"
-        if self.expected is not None:
-            return "yes" if self.model == self.expected else "**no**"
-        if self.low is None and self.high is None:
-            return "—"
-        value = self.model
-        if not isinstance(value, (int, float)) or not math.isfinite(value):
-            return "**no**"
-        ok = (self.low is None or value >= self.low) and (self.high is None or value <= self.high)
-        return "yes" if ok else "**no**"
+        """The grade (kept under the name the report's callers know)."""
+        return self.grade
+
+    def _model_text(self) -> str:
+        def one(v):
+            if isinstance(v, float) and self.count:
+                return f"{v:.0f}"
+            return f"{v:.3f}" if isinstance(v, float) else str(v)
+
+        return "–".join(one(v) for v in self.model) if isinstance(self.model, tuple) else one(self.model)
+
+    def as_dict(self) -> dict:
+        """The row for summary.json: every field, both bands and the grade."""
+        band = self.paper_band
+        return {"quantity": self.quantity, "paper": self.paper,
+                "model": list(self.model) if isinstance(self.model, tuple) else self.model,
+                "paper_band": None if band is None else list(band), "expected": self.expected,
+                "our_band": None if self.our_band is None else list(self.our_band),
+                "tolerance_reason": self.tolerance_reason, "note": self.note, "grade": self.grade}
 
     def row(self) -> str:
-        if isinstance(self.model, float) and self.count:
-            model = f"{self.model:.0f}"
-        else:
-            model = f"{self.model:.3f}" if isinstance(self.model, float) else str(self.model)
-        bounds = ""
-        if self.expected is not None:
-            bounds = self.expected
-        elif self.low is not None or self.high is not None:
-            lo = "" if self.low is None else f"{self.low:g}"
-            hi = "" if self.high is None else f"{self.high:g}"
-            bounds = f"[{lo}, {hi}]" if lo and hi else (f"≥ {lo}" if lo else f"≤ {hi}")
-        return f"| {self.quantity} | {self.paper} | {model} | {bounds} | {self.verdict} | {self.note} |"
+        band = self.expected if self.expected is not None else _band_text(self.paper_band)
+        ours = _band_text(self.our_band)
+        if ours and self.tolerance_reason:
+            ours += f" ({self.tolerance_reason})"
+        grade = self.grade if self.grade != NOT_MET else f"**{NOT_MET}**"
+        return f"| {self.quantity} | {self.paper} | {self._model_text()} | {band} | {ours} | {grade} | {self.note} |"
+
+
+def _band_text(band) -> str:
+    if band is None:
+        return ""
+    lo, hi = ("" if b is None else f"{b:g}" for b in band)
+    if lo and hi:
+        return lo if lo == hi else f"[{lo}, {hi}]"
+    return f"≥ {lo}" if lo else f"≤ {hi}"
 
 
 def _save(fig, path: Path) -> None:
@@ -138,18 +227,21 @@ def _figs_4_5(params: Parameters, results: dict, figures: dict, checks: list, no
         {"I2 alone": runs.i2_only, "I2 + I1/I3": runs.i2_i1i3, "A: F_oI2 × 3": runs.fo_x3, "B: τ / 3": runs.fast_activation},
     )
     calib = "fixed by the calibration (docs/calibration.md), not a prediction"
+    biting = "a biting displacement: at least the in vivo mean − 1 SD (0.56 − 0.02)"
     checks += [
         Check("rest: I2 length / optimal", "0.95", rest_ratio, 0.90, 1.00,
-              "paper Discussion: the model's 95 %; accepted within half its gap to the in vivo 85 % (Yu et al. 1999)"),
+              "paper Discussion: the model's 95 %", tolerance_reason="within half its gap to the in vivo 85 % (Yu et al. 1999): "
+              "the rest position is a calibration choice the paper's conditions do not fix exactly (docs/calibration.md)"),
         Check("I2 alone, static limit [BML] (Fig 4c)", "≈ 0.45", limit, 0.40, 0.50, calib, calibrated=True),
-        Check("I2 alone, 8 s at 20 Hz, dynamic peak [BML]", "≤ 0.45", results["i2_only_peak_bml"], 0.35, 0.455,
-              "paper Results: I2 reaches 'maximal swallowing displacements' (0.28 + 0.07) but no more than 'about 0.45'"),
-        Check("I2 + I1/I3, I1/I3 from the transition, peak [BML]", "biting, 0.56 ± 0.02", results["i2_i1i3_peak_bml"], 0.54, None,
-              "a biting displacement: at least the in vivo mean − 1 SD"),
-        Check("A: F_oI2 × 3, peak [BML] (Fig 5)", "biting", results["neuromod_fo_x3_peak_bml"], 0.54, None,
-              "a biting displacement: at least the in vivo mean − 1 SD"),
-        Check("B: faster activation only, peak [BML] (Fig 5)", "not biting", results["neuromod_fast_activation_peak_bml"], None, 0.54,
-              "short of a biting displacement (in vivo mean − 1 SD)"),
+        Check("I2 alone, 8 s at 20 Hz, dynamic peak [BML]", "≥ 0.35, ≤ ≈ 0.45", results["i2_only_peak_bml"],
+              note="paper Results: I2 reaches 'maximal swallowing displacements' (0.28 + 0.07) but no more than 'about 0.45'; "
+                   f"the run's true maximum (at {float(runs.i2_only.peak_time_s):.2f} s, after the 8 s of stimulation)",
+              paper_low=0.35, paper_high=0.455),
+        Check("I2 + I1/I3, I1/I3 from the transition, peak [BML]", "biting, 0.56 ± 0.02", results["i2_i1i3_peak_bml"],
+              note=biting, paper_low=0.54),
+        Check("A: F_oI2 × 3, peak [BML] (Fig 5)", "biting", results["neuromod_fo_x3_peak_bml"], note=biting, paper_low=0.54),
+        Check("B: faster activation only, peak [BML] (Fig 5)", "not biting", results["neuromod_fast_activation_peak_bml"],
+              note="short of a biting displacement (in vivo mean − 1 SD)", paper_high=0.54),
         Check(
             "I1/I3 mechanical advantage changes sign [BML] (Fig 4e)",
             "0.25",
@@ -161,12 +253,14 @@ def _figs_4_5(params: Parameters, results: dict, figures: dict, checks: list, no
         ),
         Check("I1/I3 latency at 20 Hz from rest [s] (§2.6)", "0.5", props["latency_s"], 0.4, 0.6,
               "time from the onset of 20 Hz stimulation, I1/I3 at rest, until Act > 0; rest state a = "
-              f"{params['i1i3_activation_floor']:g} (docs/model.md); from eq 6b's bound -a_0: {props['latency_from_eq6b_bound_s']:.2f} s"),
+              f"{params['i1i3_activation_floor']:g} (docs/model.md); from eq 6b's bound -a_0: {props['latency_from_eq6b_bound_s']:.2f} s",
+              tolerance_reason="the latency follows from Table 1's A, B, tau and the rest state of a, which the paper does not give"),
         Check("I1/I3 threshold [Hz]", "5", props["threshold_hz"], 4.9, 5.1,
               "the parameter i1i3_threshold_frequency (u = u_min below it), not a prediction", calibrated=True),
         Check("I1/I3 relaxation time constant [s]", "2.45", props["relaxation_time_s"], 2.0, 2.9,
-              "time for Act to fall to 1/e after 8 s at 20 Hz; eq 6b with u = u_min is not a pure exponential decay, "
-              "so the paper's 2.45 s (its τ) is read as 'between 2 and 3 s'"),
+              "time for Act to fall to 1/e after 8 s at 20 Hz",
+              tolerance_reason="eq 6b with u = u_min is not a pure exponential decay, so the paper's 2.45 s (its tau) "
+                               "is read as 'between 2 and 3 s'"),
         Check("I1/I3 relaxes as quickly as an unstimulated I2 (§2.6): ratio of the 1/e times", "1 ('as quickly as')",
               props["relaxation_time_s"] / props["i2_relaxation_time_s"], None, None,
               f"I1/I3 {props['relaxation_time_s']:.2f} s, I2 {props['i2_relaxation_time_s']:.2f} s; both with u = u_min and τ; "
@@ -218,13 +312,65 @@ def _fig6(params: Parameters, results: dict, figures: dict, checks: list, notes:
     results["fig6_examples"] = {k: int(v) for k, v in examples.items()}
     figures["fig6.png"] = plot_fig6(bite, swallow, summary["i1i3_transition_bml"])
     results["_fig6_runs"] = {"bite": bite, "swallow": swallow}  # for _movies, which removes it
-    checks.extend(fig6_checks(summary, Check))
+    checks.extend(fig6_checks(summary, _fig6_check))
     sensitivity = i2_drive_sensitivity(summary["seed"], params)
     results["fig6_i2_drive_sensitivity"] = sensitivity
     durations = swallow_duration_sensitivity(summary["seed"], params)
     results["fig6_swallow_duration_sensitivity"] = durations
     notes += ["## Fig 6: driven by (synthetic) recordings", "", *report_lines(summary), "", *sensitivity_lines(sensitivity),
               *duration_sensitivity_lines(durations)]
+
+
+def _fig6_check(*args, **kwargs) -> Check:
+    """A Fig 6 row of :func:`~buccalmass.analysis.behaviours.fig6_checks`: its range is our
+    tolerance; the paper's band is the one its printed value stands for (:func:`stated_band`)."""
+    row = Check(*args, **kwargs)
+    reasons = {"mean peak": "issue 8's range for synthetic recordings; the paper says only 'consistent with' the in vivo means",
+               "force is": "a majority of each kind, as the paper's own 7 of 9 and 5 of 6 are",
+               "stable state": "a majority of each kind (the paper gives no count)"}
+    reason = next((r for key, r in reasons.items() if key in row.quantity), "")
+    return replace(row, tolerance_reason=reason) if row.our_band is not None else row
+
+
+def _discussion(params: Parameters, results: dict, figures: dict, checks: list, notes: list) -> None:
+    """The Discussion's quantitative claims and Fig 4f's static limit, and the closed-loop bites'
+    duration against "a biting behavior in under 7 s"."""
+    from .analysis.claims import activation_overestimate, i2_i1i3_static_limit, jaw_closing_ratio
+    from .validation.model import DURATION_S, closed_loop_periods
+
+    over = activation_overestimate(params)
+    jaw = jaw_closing_ratio(params)
+    limit_4f = i2_i1i3_static_limit(params)
+    periods = {name: closed_loop_periods(name, params)["period_s"] for name in ("reduced-bite", "boolean-bite")}
+    masses = results.get("full_vs_quasi_static_max_difference_bml", math.nan)
+    results.update(
+        activation_overestimate_8s_vs_6s=over[0], activation_overestimate_8s_vs_5s=over[1],
+        i2_ma_without_jaw_closing_ratio_of_means=jaw["ratio_of_means"],
+        i2_ma_without_jaw_closing_ratio_range=[jaw["min"], jaw["max"]],
+        i2_i1i3_static_limit_bml=limit_4f,
+        closed_loop_bite_period_s=periods,
+    )
+    bites = tuple(sorted(periods.values()))
+    checks += [
+        Check("Fig 4f: I2 + I1/I3 (from the transition), static limit [BML]", "biting", limit_4f,
+              note="both after 8 s at 20 Hz against the steady hinge force; a biting displacement: at least 0.56 − 0.02",
+              paper_low=0.54),
+        Check("Discussion: 8 s at 20 Hz overestimates I2's activation against 5–6 s by", "20–30 %", over,
+              note="Act_I2(8 s) / Act_I2(6 s) − 1 and / Act_I2(5 s) − 1 (eq 6, Table 1); the paper cites Yu et al. 1999",
+              paper_low=0.20, paper_high=0.30),
+        Check("Discussion: without jaw closing, I2's mechanical advantage over the model's", "about half",
+              jaw["ratio_of_means"],
+              note=f"cos φ over cos φ + sin φ X/Y (eqs 11a, 11b), means over rest to {jaw['upto_bml']:.2f} BML; pointwise "
+                   f"{jaw['min']:.2f} to {jaw['max']:.2f} (below 0.5 only beyond 0.38 BML)",
+              paper_low=0.45, paper_high=0.55),
+        Check("Discussion: a bite completes in under 7 s; closed-loop bites, period [s]", "< 7", bites,
+              note=f"reduced-bite and boolean-bite, their last cycle of a {DURATION_S:g}-s run (docs/control.md); the synthetic bites of Fig 6 "
+                   "last 5–7 s by construction (an input of the generator, not counted)",
+              paper_high=7.0),
+        Check("§2.5: insensitive to the masses; full vs massless (quasi-static) form, largest difference [BML]", "insensitive",
+              masses, None, 0.005, f"the four protocol runs, whole trajectories: {masses:.1e} BML",
+              tolerance_reason="the paper gives no number: below half the last digit of every displacement it prints (0.01 BML)"),
+    ]
 
 
 def _fig7(params: Parameters, results: dict, figures: dict, checks: list, notes: list) -> None:
@@ -251,10 +397,10 @@ def _fig7_checks(results: dict) -> list:
     pattern = "-".join(e["stability"] for e in i13)
     unstable = [e["position_bml"] for e in i13 if e["stability"] == "unstable"]
     return [
-        Check("Fig 7a: no muscle active, zones of neutral stability", "1 (at rest)", float(len(rest_zone)), 1, 1,
+        Check("Fig 7a: no muscle active, zones of neutral stability", "1 (at rest)", float(len(rest_zone)), None, None,
               "zone " + ", ".join(f"[{e['position_bml'][0]:.3f}, {e['position_bml'][1]:.3f}]" for e in rest_zone), count=True),
-        Check("Fig 7b: I2 maximal, attracting equilibria", "1", float(len(i2_attr)), 1, 1, count=True),
-        Check("Fig 7b: I2 maximal, equilibrium reached from rest [BML]", "≤ 0.45", float(reached_i2), None, 0.46,
+        Check("Fig 7b: I2 maximal, attracting equilibria", "1", float(len(i2_attr)), count=True),
+        Check("Fig 7b: I2 maximal, equilibrium reached from rest [BML]", "≤ 0.45", float(reached_i2), None, 0.455,
               "where a run from rest settles; it is the posterior edge of the hinge's stick zone "
               + (f"[{i2_attr[0]['position_bml'][0]:.3f}, {i2_attr[0]['position_bml'][1]:.3f}] BML "
                  if len(i2_attr) == 1 and isinstance(i2_attr[0]["position_bml"], list) else "")
@@ -296,12 +442,23 @@ def _movies(params: Parameters, results: dict, figures: dict, checks: list, note
         figures[f"{kind}.gif"] = _Movie(runs[kind], params)
 
 
+def grade_counts(checks: list[Check]) -> dict:
+    """How many rows have each grade (``met``, ``met_within_tolerance``, ``not_met``) and how many
+    are uncounted (``inputs``, ``shown``)."""
+    grades = [c.grade for c in checks]
+    return {"met": grades.count(MET), "met_within_tolerance": grades.count(MET_TOLERANCE), "not_met": grades.count(NOT_MET),
+            "inputs": grades.count(INPUT), "shown": grades.count(SHOWN)}
+
+
 def headline(checks: list[Check]) -> str:
-    """The report's count: claims met, not met, inputs (calibrated) and shown (no paper value)."""
-    verdicts = [c.verdict for c in checks]
-    met, failed = verdicts.count("yes"), [c.quantity for c in checks if c.verdict == "**no**"]
-    text = (f"**{met} of {met + len(failed)} claims of the paper met, {len(failed)} not met**; "
-            f"{verdicts.count('input')} inputs (fixed by the calibration, not counted); {verdicts.count('—')} shown without a paper value.")
+    """The report's count: claims met at the paper's own precision, met within a tolerance we
+    set, not met; inputs (calibrated) and rows shown without a paper value are not counted."""
+    c = grade_counts(checks)
+    total = c["met"] + c["met_within_tolerance"] + c["not_met"]
+    text = (f"**{c['met']} met, {c['met_within_tolerance']} met within our tolerance, {c['not_met']} not met, "
+            f"of {total} claims of the paper**; {c['inputs']} inputs (fixed by the calibration, not counted); "
+            f"{c['shown']} shown without a paper value.")
+    failed = [x.quantity for x in checks if x.grade == NOT_MET]
     return text + (f" Not met: {'; '.join(failed)}." if failed else "")
 
 
@@ -315,15 +472,17 @@ def build_report(params: Parameters, results: dict, checks: list[Check], notes: 
         f"hinge zero at X = {params['hinge_zero_position'] * 1e3:.3f} mm, rest at X = {params['rest_position'] * 1e3:.3f} mm "
         "(X: sphere centre relative to the I1/I3 ring plane, anterior positive).",
         "",
-        "| quantity | paper | model | accepted range | within | note |",
-        "| --- | --- | --- | --- | --- | --- |",
+        "| quantity | paper | model | paper's value at its precision | our tolerance (why) | grade | note |",
+        "| --- | --- | --- | --- | --- | --- | --- |",
         *[c.row() for c in checks],
         "",
     ]
     lines[5:5] = [headline(checks), ""]
-    lines += ["Every accepted range comes from the paper's text or figures (or a cited source, said in the note), "
-              "never from the model's output; 'input' rows were fixed by the calibration and are not counted; "
-              "'—' rows have no value in the paper and are shown only.", ""]
+    lines += ["Grades: *met* when the model lies within the paper's value at the precision the paper states (a mean ± SD, "
+              "a number to the digit given, a count as printed); *met within our tolerance* when it lies outside that but "
+              "inside a wider band we set, whose reason is in the row; otherwise *not met*. No band comes from the model's "
+              "output; 'input' rows were fixed by the calibration and 'shown' rows have no value in the paper: neither is counted.",
+              ""]
     lines += ["", *notes, ""]
     if provenance is not None:
         from .provenance import provenance_markdown
@@ -351,6 +510,7 @@ def _available_steps() -> list[tuple[str, Callable]]:
         ("Figs 4-5: static forces and dynamic checks", _figs_4_5),
         ("Fig 6: synthetic bites and swallows", _fig6),
         ("Fig 7: equilibria and phase portraits", _fig7),
+        ("Discussion: activation, jaw closing, Fig 4f, closed-loop bites", _discussion),
         ("Fig 6 examples as movies: bite.gif, swallow.gif", _movies),
     ]
 
@@ -390,9 +550,8 @@ def run_reproduction(
             for name, fig in figures.items():
                 _save(fig, folder / name)
             results["figures"] = sorted(figures)
-            verdicts = [c.verdict for c in checks]
-            results["report_counts"] = {"met": verdicts.count("yes"), "not_met": verdicts.count("**no**"),
-                                        "inputs": verdicts.count("input"), "shown": verdicts.count("—")}
+            results["report_counts"] = grade_counts(checks)
+            results["claims"] = [c.as_dict() for c in checks]
             results["elapsed_s"] = time.perf_counter() - started
             results["parameters"] = record["parameters"]
             results["provenance"] = record

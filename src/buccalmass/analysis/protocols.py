@@ -10,6 +10,9 @@
   the paper gives no factor, see :mod:`buccalmass.analysis.static`).
 
 Each returns a run of :func:`buccalmass.solve.simulate` (full form, SciPy Radau, checked).
+The runs continue :data:`AFTER_STIMULATION_S` past the end of the stimulation: the sphere
+keeps moving while the activation decays (eq 6b), so an 8-s run's largest displacement
+comes after 8 s; the runs' ``peak_protraction_bml`` is that true maximum.
 """
 
 from __future__ import annotations
@@ -20,6 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 import xarray as xr
 
+from ..errors import SolverError
 from ..params import Parameters
 from ..solve import simulate
 from ..stimulus import square_pulses
@@ -31,11 +35,17 @@ from .static import (
     fo_x3_parameters,
 )
 
-__all__ = ["LATENCY_ACT_THRESHOLD", "MAX_STIMULATION_HZ", "STIMULATION_S", "transition_bml", "dynamic_checks", "i1i3_activation_properties"]
+__all__ = ["LATENCY_ACT_THRESHOLD", "MAX_STIMULATION_HZ", "STIMULATION_S", "AFTER_STIMULATION_S", "transition_bml", "dynamic_checks",
+           "i1i3_activation_properties"]
 
 #: "Maximal" stimulation of the paper's protocols [Hz] and its length [s] (as the static analysis).
 MAX_STIMULATION_HZ = MAXIMAL_STIMULATION_HZ
 STIMULATION_S = MAXIMAL_STIMULATION_S
+#: How long the protocol runs continue after the stimulation ends [s]: the peak comes within
+#: 0.2 s of the end of stimulation (I2's activation falls with tau = 2.45 s and the sphere stops
+#: when I2's force no longer exceeds the hinge's); :func:`dynamic_checks` checks that it came
+#: before the end of the run.
+AFTER_STIMULATION_S = 1.0
 
 
 def transition_bml(params: Parameters) -> float:
@@ -46,7 +56,11 @@ def transition_bml(params: Parameters) -> float:
 
 def _run(stimulus, params: Parameters, form: str) -> xr.Dataset:
     """The one call to the solve layer of the protocols (the form's default solver)."""
-    return simulate(stimulus, params, form=form, duration=STIMULATION_S)
+    run = simulate(stimulus, params, form=form, duration=STIMULATION_S + AFTER_STIMULATION_S)
+    if float(run.peak_time_s) >= STIMULATION_S + AFTER_STIMULATION_S - 1e-3:
+        raise SolverError(f"protocol run: the peak came at the end of the run ({float(run.peak_time_s):.2f} s); "
+                          "raise AFTER_STIMULATION_S in analysis/protocols.py")
+    return run
 
 
 def _i2_only(params: Parameters, form: str) -> xr.Dataset:

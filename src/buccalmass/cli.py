@@ -217,6 +217,31 @@ def reproduce(
     typer.echo(f"{out}/: report.md, summary.json and {len(summary['figures'])} figures written")
 
 
+@app.command()
+def validate(
+    out: Path = typer.Option(Path("validate-out"), "--out", help="Folder for validation.json, validation.md and the figures."),
+    data: Optional[List[Path]] = typer.Option(None, "--data", help="Your measurements: a table (.csv/.toml: metric, behaviour, "
+                                              "mean, sd, n, unit) or a curve (.csv: phase, mean_mm, sd_mm, behaviour). Repeatable."),
+    set_values: Optional[List[str]] = typer.Option(None, "--set", help="Change a parameter: NAME=VALUE (SI units)."),
+    params_file: Optional[Path] = typer.Option(None, "--params", help="JSON/TOML file of parameter overrides."),
+) -> None:
+    """The model against published animal measurements: equivalence tests (TOST), a table and a figure per metric."""
+    from .io import check_writable
+    from .provenance import provenance
+    from .validation.animals import load_data
+    from .validation.report import run_validation
+
+    check_writable(out, directory=True)
+    for path in data or []:
+        load_data(path)  # a bad file fails now, before any work
+    params = _params(set_values, params_file)
+    with _compile_notice():
+        result = run_validation(out, params, data or [], provenance=provenance(params))
+    c = result["counts"]
+    typer.echo(f"{out}/: validation.md, validation.json and {len(result['figures'])} figures written "
+               f"({c['equivalent']} equivalent, {c['not_equivalent']} not equivalent, {c['not_tested']} not tested)")
+
+
 class Behaviour(str, Enum):
     bite = "bite"
     swallow = "swallow"

@@ -44,7 +44,11 @@ rejection movements"), so peak protraction is taken to be the end of the I2 burs
   I2's shortening (an output of the model), not its drive, so it sets no input.
 * Large BN2 units (I1/I3 motor neurons; "BN2 innervates the I1/I3 muscles",
   Fig. 6 caption) fire from their onset to the end of the cycle.  Bites: onset
-  during protraction, at ``bite_onset_fraction`` = [0.5, 0.9] of the I2 burst;
+  during protraction, at ``bite_onset_fraction`` = [0.5, 0.9] of the I2 burst
+  (an early onset in a short, weak burst can start I1/I3 behind its unstable
+  equilibrium, 0.258 BML, and the bite then ends the size of a swallow: seed 11,
+  0.256 BML, whose large units start at 0.18 BML; the paper's "premature
+  activation of I1/I3" in two of its nine bites, Discussion; docs/validation.md);
   swallows: after peak protraction, ``swallow_onset_delay_s`` = [0, 0.5] s after
   the I2 burst ends.  Paper Introduction: "During swallows, I1/I3 receives
   neural activation only after full protraction ... during bites ... I1/I3

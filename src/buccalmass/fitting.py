@@ -107,6 +107,13 @@ MAX_NFEV_LOCAL, MAX_NFEV_POLISH, MAX_NFEV_PROFILE = 60, 40, 40
 #: squares is K n s^2, so a step that changes it by less than 1e-7 of that moves a point's RSS by
 #: well under 0.1 s^2, against a threshold of 3.84 s^2.
 PROFILE_TOL = 1e-7
+#: Step tolerance (xtol) of a profile round [-]: relative to |z| ~ 0.5, so 1e-12 stops only at
+#: steps of 5e-13 in z.  On noise-free data a stderr is ~1e-6 of the bounds' width; PROFILE_TOL as
+#: xtol stopped every profile point at its start (profiles 800 times narrower than the
+#: linearised intervals on the README's example).
+PROFILE_XTOL = 1e-12
+#: Reference of the numerical floor: the engine at this tolerance [-] on this output grid [s].
+FLOOR_REFERENCE_RTOL, FLOOR_REFERENCE_DT = 1e-10, 1e-3
 #: Exit code of ``buccalmass fit`` when the fit did not converge (outputs are still written).
 EXIT_NOT_CONVERGED = 3
 #: A partner on its bound closes a profile "only in combination" if |corr| from J exceeds this [-].
@@ -373,6 +380,13 @@ class FitProblem:
         """The full parameter set with the free ones at ``theta`` (SI)."""
         return self.base.replace(**{n: float(v) for n, v in zip(self.names, theta)})
 
+    def members(self, theta) -> tuple[tuple, Parameters]:
+        """What the engine runs for one value of the unknowns: (a stimulus per trace, parameters).
+
+        Every problem solved by this module's machinery has this method (``buccalmass.inference``
+        builds the stimuli from the unknowns instead)."""
+        return self.stimuli, self.parameters(theta)
+
 
 # --------------------------------------------------------------------------- the model
 
@@ -390,14 +404,17 @@ def _engine_positions(stimuli: list[Stimulus], params: list[Parameters], duratio
     return ds["time"].values, ds["x_m"].transpose("member", "time").values, ds["status"].values == "ok"
 
 
-def model_positions(problem: FitProblem, thetas) -> tuple[np.ndarray, np.ndarray]:
+def model_positions(problem: FitProblem, thetas, *, rtol: float | None = None, dt: float | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Model positions at the data times for many parameter sets, in one batch.
 
     Parameters
     ----------
     problem : FitProblem
+        Or any problem with the same attributes and a ``members(theta)`` method.
     thetas : array (m, n_free)
         Values of the free parameters (SI), one row per member.
+    rtol, dt : float, optional
+        Engine tolerance [-] and output grid [s]; default the problem's (``rtol``, ``model_dt``).
 
     Returns
     -------
@@ -409,11 +426,12 @@ def model_positions(problem: FitProblem, thetas) -> tuple[np.ndarray, np.ndarray
     """
     thetas = np.atleast_2d(np.asarray(thetas, dtype=float))
     m, k = thetas.shape[0], len(problem.traces)
-    sets = [problem.parameters(row) for row in thetas]
-    stimuli = [s for _ in range(m) for s in problem.stimuli]
-    members = [p for p in sets for _ in range(k)]
+    built = [problem.members(row) for row in thetas]
+    stimuli = [s for stims, _ in built for s in stims]
+    members = [p for _, p in built for _ in range(k)]
     duration = max(t.end_s for t in problem.traces)
-    time, x, ok = _engine_positions(stimuli, members, duration, problem.model_dt, problem.rtol)
+    time, x, ok = _engine_positions(stimuli, members, duration, problem.model_dt if dt is None else dt,
+                                    problem.rtol if rtol is None else rtol)
     out = np.empty((m, problem.n_data))
     good = np.ones(m, dtype=bool)
     for j in range(m):
@@ -481,6 +499,7 @@ def _solve_stacked(
     fixed: int | None = None,
     max_nfev: int = 60,
     tol: float = 1e-10,
+    xtol: float | None = None,
 ) -> _Stacked:
     """Minimise K independent sums of squares at once with ``least_squares`` (trf, bounds).
 
@@ -556,7 +575,7 @@ def _solve_stacked(
     upper = np.tile(np.r_[np.ones(q_sim), [np.inf] * int(use_offset)], K)
     sol = least_squares(
         fun, u0.ravel(), jac=jac, bounds=(lower, upper), method="trf", x_scale=1.0,
-        ftol=tol, xtol=tol, gtol=tol, max_nfev=max_nfev,
+        ftol=tol, xtol=tol if xtol is None else xtol, gtol=tol, max_nfev=max_nfev,
         tr_solver="lsmr" if K > 1 else "exact",
     )
     Z, off = unpack(sol.x)
@@ -603,6 +622,7 @@ class ParameterEstimate:
     profile_rss_m2: np.ndarray = field(default_factory=lambda: np.empty(0))
     profile_others: np.ndarray = field(default_factory=lambda: np.empty((0, 0)))  # re-optimised free params along the profile (SI)
     profile_offset_m: np.ndarray = field(default_factory=lambda: np.empty(0))  # re-optimised offset along the profile [m]
+    floor: float = 0.0  # largest shift of the estimate the forward model's numerical error can cause (SI); in both intervals
 
 
 @dataclass
@@ -627,6 +647,9 @@ class FitResult:
     message: str
     starts: list[dict]
     notes: list[str] = field(default_factory=list)
+    floor_rms_m: float = 0.0  # rms over the data of the numerical floor (the larger of the two errors, sample by sample) [m]
+    floor_max_m: float = 0.0  # its largest value [m]
+    offset_floor_m: float = 0.0  # the floor's share of the offset's interval [m]
 
     @property
     def theta(self) -> np.ndarray:
@@ -653,6 +676,7 @@ class FitResult:
                 "identified": e.identified,
                 "partner": e.partner,
                 "profile_slope": num(e.slope),
+                "numerical_floor": num(e.floor),
                 "unit": e.unit,
                 "bounds": list(e.bounds),
             }
@@ -668,6 +692,13 @@ class FitResult:
             "residual_sd_m": self.sigma_m,
             "rss_m2": self.rss_m2,
             "profile_threshold_rss_m2": self.profile_threshold_m2,
+            "numerical_floor": {
+                "rms_m": self.floor_rms_m, "max_m": self.floor_max_m, "offset_m": self.offset_floor_m,
+                "reference": f"engine at rtol {FLOOR_REFERENCE_RTOL:g} on a {FLOOR_REFERENCE_DT:g}-s grid",
+                "rule": "floor of a parameter = |pinv(J) (x_fit - x_ref)| + |pinv(J) (x_default - x_ref)| at the estimate "
+                        "(x_fit: the fit's model; x_default: the engine at its default tolerance and grid, as simulate writes); "
+                        "both intervals widened by it on each side (docs/fitting.md)",
+            },
             "n_data": self.problem.n_data,
             "n_fitted": self.problem.n_fitted,
             "correlations": corr,
@@ -680,13 +711,14 @@ class FitResult:
             "traces": [{"file": t.name, "samples": int(t.time_s.size), "end_s": t.end_s} for t in self.problem.traces],
             "method": (
                 f"bounded least squares (scipy least_squares, trf), multistart Sobol; stderr from J (cov = s^2 (J^T J)^-1); "
-                f"ci95 = estimate +- t(0.975, n-q) stderr; profile_ci95: RSS <= RSS_min (1 + F(0.95; 1, n-q)/(n-q)); "
+                f"ci95 = estimate +- (t(0.975, n-q) stderr + numerical_floor); profile_ci95: RSS <= RSS_min (1 + F(0.95; 1, n-q)/(n-q)), "
+                f"widened by numerical_floor on each side; "
                 f"null = not determined / open to the bound; engine rtol {self.problem.rtol:g}, output grid {self.problem.model_dt:g} s"
             ),
             "units": {
                 "estimate": "unit of the parameter (see 'unit')", "stderr": "unit of the parameter",
                 "offset_m": "m", "offset_mm": "mm", "rms_residual_m": "m", "residual_sd_m": "m", "rss_m2": "m^2",
-                "profile_slope": "partner's unit per this parameter's unit",
+                "profile_slope": "partner's unit per this parameter's unit", "numerical_floor": "unit of the parameter",
             },
         }
 
@@ -757,12 +789,15 @@ def fit(
     final, start_report = _search(ev, data_mm, n_starts, n_local, seed, say)
     say("Jacobian at the estimate")
     result, J, sd_z = _linearised(ev, final, data_mm, start_report)
+    say("numerical floor at the estimate")
+    numerical_floor(ev, result, final.z[0], J)
     if profiles:
         z_hat, off_hat, rss = final.z[0], float(final.offset_mm[0]), float(final.rss_mm2[0])
         threshold = result.profile_threshold_m2 / POSITION_SCALE**2
         for i in range(problem.n_free):
             say(f"profile of {problem.names[i]}")
             _profile(ev, result, i, z_hat, off_hat, rss, threshold, sd_z, data_mm, J)
+            widen_profile_interval(result.parameters[i])
         best_profile = min((float(np.min(e.profile_rss_m2)) for e in result.parameters if e.profile_rss_m2.size), default=math.inf)
         if best_profile < result.rss_m2 * (1 - 1e-6):
             result.notes.append(
@@ -916,7 +951,7 @@ def _profile(ev, result: FitResult, i: int, z_hat, off_hat, rss_min, threshold, 
         if grid.size:
             Z0, off0 = starts(grid)
             data = np.repeat(data_mm[None, :], grid.size, axis=0)
-            sol = _solve_stacked(ev, data, Z0, off0, fixed=i, max_nfev=MAX_NFEV_PROFILE, tol=PROFILE_TOL)
+            sol = _solve_stacked(ev, data, Z0, off0, fixed=i, max_nfev=MAX_NFEV_PROFILE, tol=PROFILE_TOL, xtol=PROFILE_XTOL)
             split = todo[-1].size
             for side, sl in ((-1, slice(0, split)), (1, slice(split, None))):
                 rss[side] = np.concatenate([rss[side], sol.rss_mm2[sl]])
@@ -1018,6 +1053,61 @@ def _verdict(ev, est: ParameterEstimate, i: int, z_hat, off_hat, probes, Z_all, 
     below = (r_all <= threshold) & free_j  # where the partner could follow
     if below.sum() >= 2 and np.ptp(est.profile_values[below]) > 0:
         est.slope = float(np.polyfit(est.profile_values[below], partner_values[below], 1)[0])
+
+
+# --------------------------------------------------------------------------- the numerical floor
+
+
+def numerical_floor(ev: _Evaluator, result: FitResult, z_hat: np.ndarray, J: np.ndarray) -> np.ndarray:
+    """Widen the linearised intervals of ``result`` by the forward model's own error (in place).
+
+    The residual model is ``x_data = x_model + c + b + e``: besides the noise e, a systematic
+    error b that no parameter explains, of the size of the engine's numerical error.  It is
+    measured at the estimate against a reference run (rtol :data:`FLOOR_REFERENCE_RTOL` on a
+    :data:`FLOOR_REFERENCE_DT` grid, interpolated to the data times): ``b_fit`` is the error of
+    the model as the fit evaluates it (its tolerance and grid), ``b_default`` the error of the
+    engine at its default tolerance and output grid (how ``simulate`` writes data, so what
+    noise-free data made by this package carry).  Each maps onto the unknowns through the
+    least-squares solution ``pinv(J) b``; the floor of an unknown is the sum of the two shifts'
+    magnitudes (the data's and the model's errors adding in the worst case), and each interval
+    is widened by it on both sides.  With noisy data it is negligible (stderr >> floor).
+
+    Returns the floor of every fitted quantity in scaled units (offset last, in mm).
+    """
+    from .solve import SaveAt, Tolerances
+
+    problem = ev.problem
+    theta = problem.physical(z_hat)[None, :]
+    runs = [model_positions(problem, theta)]
+    runs.append(model_positions(problem, theta, rtol=FLOOR_REFERENCE_RTOL, dt=FLOOR_REFERENCE_DT))
+    runs.append(model_positions(problem, theta, rtol=Tolerances().rtol, dt=SaveAt().dt))
+    ev.n_evaluations += 3
+    if not all(ok.all() for _, ok in runs):
+        result.notes.append("the numerical floor could not be measured: a reference run failed at the estimate; intervals exclude it")
+        return np.zeros(J.shape[1])
+    (x_fit, _), (x_ref, _), (x_def, _) = runs
+    errors = np.vstack([x_fit[0] - x_ref[0], x_def[0] - x_ref[0]]) / POSITION_SCALE  # (2, n) [mm]
+    shifts = np.linalg.pinv(J, rcond=1e-9) @ errors.T  # (q, 2) scaled units (offset: mm)
+    floor_z = np.abs(shifts).sum(axis=1)
+    floor_m = np.abs(errors).max(axis=0) * POSITION_SCALE
+    result.floor_rms_m = float(np.sqrt(np.mean(floor_m**2)))
+    result.floor_max_m = float(floor_m.max())
+    width = problem.high - problem.low
+    for i, est in enumerate(result.parameters):
+        est.floor = float(floor_z[i] * width[i])
+        est.ci95 = (est.ci95[0] - est.floor, est.ci95[1] + est.floor)
+    if problem.fit_offset:
+        result.offset_floor_m = float(floor_z[-1]) * POSITION_SCALE
+        lo, hi = result.offset_ci95_m
+        result.offset_ci95_m = (lo - result.offset_floor_m, hi + result.offset_floor_m)
+    return floor_z
+
+
+def widen_profile_interval(est: ParameterEstimate) -> None:
+    """The profile interval widened by the numerical floor on each closed side, within the bounds."""
+    lo, hi = est.profile_ci95
+    est.profile_ci95 = (None if lo is None else max(lo - est.floor, est.bounds[0]),
+                        None if hi is None else min(hi + est.floor, est.bounds[1]))
 
 
 # --------------------------------------------------------------------------- replicates (coverage)

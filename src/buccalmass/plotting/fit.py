@@ -22,8 +22,9 @@ _VERDICT = {"identified": "identified", "in_combination": "only with {partner}",
 
 def plot_fit(result) -> Figure:
     """Data and fit [mm] over time [s] per trace, residuals [mm], and the profiles
-    (ΔRSS / s² against each parameter, with the 95 % threshold; for a parameter identified
-    only in combination, its partner's re-optimised value along the profile, dashed, right axis)."""
+    (ΔRSS / s² against each parameter's distance from its estimate, with the 95 % threshold and
+    interval; for a parameter identified only in combination, its partner's re-optimised value
+    along the profile, dashed, right axis)."""
     problem = result.problem
     n_traces = len(problem.traces)
     shown = [e for e in result.parameters if e.profile_values.size]
@@ -51,19 +52,13 @@ def plot_fit(result) -> Figure:
         axr.set_ylabel("data − fit [mm]")
         axr.set_title(f"residuals: rms {math.sqrt(np.mean((trace.x_m - model * 1e-3) ** 2)) * 1e3:.3g} mm", fontsize=9)
         pos += n
-    s2 = result.sigma_m**2
-    level = (result.profile_threshold_m2 - result.rss_m2) / s2
     if bottom is not None:
         prof_axes = bottom.subplots(prof_rows, cols, squeeze=False).ravel()
         for ax in prof_axes[len(shown):]:
             ax.set_visible(False)
+        handles = None
         for ax, est in zip(prof_axes, shown):
-            ax.plot(est.profile_values, (est.profile_rss_m2 - result.rss_m2) / s2, "o-", ms=3, color="C2")
-            ax.axhline(level, color="C3", ls="--", lw=1, label=f"95 % threshold ({level:.2f})")
-            ax.axvline(est.estimate, color="k", lw=0.8)
-            for v in est.profile_ci95:
-                if v is not None:
-                    ax.axvline(v, color="C3", lw=0.8, ls=":")
+            handles = draw_profile(ax, est, result)
             if est.partner is not None:  # the partner that keeps the profile flat, re-optimised along it
                 if est.partner == "offset":
                     values, label = est.profile_offset_m * 1e3, "offset [mm]"
@@ -71,15 +66,57 @@ def plot_fit(result) -> Figure:
                     j = problem.names.index(est.partner)
                     values, label = est.profile_others[:, j], f"{est.partner} [{_unit(problem.free[j].unit)}]"
                 twin = ax.twinx()
-                twin.plot(est.profile_values, values, "--", color="0.5", lw=1)
-                twin.set_ylabel(label, color="0.4", fontsize=8)
-            ax.set_xlabel(f"{est.name} [{_unit(est.unit)}]")
-            ax.set_ylabel("ΔRSS / s² [-]")
-            ax.set_ylim(bottom=min(-0.5, ax.get_ylim()[0]), top=max(4 * level, min(ax.get_ylim()[1], 50 * level)))
+                twin.plot(est.profile_values - est.estimate, values, "--", color="0.5", lw=1)
+                twin.set_ylabel(label, color="0.4", fontsize=7)
+                twin.tick_params(labelsize=7)
             ax.set_title(_VERDICT[est.identified].format(partner=est.partner), fontsize=9)
-            ax.legend(fontsize=7, loc="upper center")
+        if handles:
+            bottom.legend(handles=handles, loc="outside lower center", ncols=len(handles), fontsize=7, frameon=False)
     fig.suptitle(f"fit: {result.status}", fontsize=10)
     return fig
+
+
+def draw_profile(ax, est, result) -> list:
+    """One profile panel: ΔRSS/s² [-] (from 0) against the parameter's distance from its estimate
+    (its own unit, the estimate in the label), the 95 % threshold, and the interval (numerical
+    floor included) as a bar on the threshold.  Returns the legend handles."""
+    from matplotlib.ticker import MaxNLocator, ScalarFormatter
+
+    s2 = result.sigma_m**2
+    level = (result.profile_threshold_m2 - result.rss_m2) / s2
+    dx = est.profile_values - est.estimate
+    dy = np.maximum((est.profile_rss_m2 - result.rss_m2) / s2, 0.0)  # a point below the minimum: a note in the JSON says so
+    line, = ax.plot(dx, dy, "o", ms=3.5, color="C2", label="profile (others re-optimised)")
+    thr = ax.axhline(level, color="C3", ls="--", lw=1, label=f"95 % threshold (ΔRSS/s² = {level:.2f})")
+    lo, hi = est.profile_ci95
+    lo_d = (lo if lo is not None else est.bounds[0]) - est.estimate
+    hi_d = (hi if hi is not None else est.bounds[1]) - est.estimate
+    bar, = ax.plot([lo_d, hi_d], [level, level], color="C3", lw=4, alpha=0.5, solid_capstyle="butt",
+                   label="95 % interval (numerical floor included)")
+    mark, = ax.plot([0.0], [0.0], "kD", ms=5, label="estimate")
+    # the axis spans the interval (numerical floor included); markers only, no connecting lines:
+    # with noise-free data the profile is the solver's own jitter, and lines would be vertical
+    span = max(hi_d - lo_d, 1e-300)
+    ax.set_xlim(lo_d - 0.15 * span, hi_d + 0.15 * span)
+    floor = f"\nnumerical floor ±{est.floor:.2g}" if est.floor > 0 else ""
+    ax.text(0.02, 0.97, f"95 %: {_end(lo)} to {_end(hi)}{floor}", transform=ax.transAxes, va="top", fontsize=7,
+            bbox=dict(boxstyle="round,pad=0.2", fc="white", ec="0.8", alpha=0.9))
+    # ΔRSS from 0, linear up to the threshold and logarithmic above it (a profile at the
+    # solver's jitter sits thousands of s² up)
+    ax.set_yscale("symlog", linthresh=level, linscale=1.0)
+    ax.set_ylim(0.0, max(4.0 * level, 1.5 * float(dy.max()) if dy.size else 0.0))
+    ax.xaxis.set_major_locator(MaxNLocator(4))
+    fmt = ScalarFormatter(useOffset=False)
+    fmt.set_powerlimits((-3, 3))
+    ax.xaxis.set_major_formatter(fmt)
+    ax.set_xlabel(f"{est.name} − {est.estimate:.6g} [{_unit(est.unit)}]", fontsize=8)
+    ax.set_ylabel("ΔRSS / s² [-]", fontsize=8)
+    ax.tick_params(labelsize=7)
+    return [line, thr, bar, mark]
+
+
+def _end(value) -> str:
+    return "bound" if value is None else f"{value:.6g}"
 
 
 def _unit(unit: str) -> str:

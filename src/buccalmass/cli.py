@@ -417,6 +417,11 @@ def _register_command_modules() -> None:
 
 _register_command_modules()
 
+# `buccalmass infer` (the motor pattern from movement): commands/infer.py registers itself on app
+import importlib as _importlib  # noqa: E402
+
+_importlib.import_module(".commands.infer", __package__)
+
 
 def _option_value(args: List[str], names: tuple[str, ...]) -> Optional[str]:
     """The text given to an option in ``args`` (``--opt VALUE`` or ``--opt=VALUE``), if any."""

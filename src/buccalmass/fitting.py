@@ -112,6 +112,8 @@ PROFILE_TOL = 1e-7
 #: xtol stopped every profile point at its start (profiles 800 times narrower than the
 #: linearised intervals on the README's example).
 PROFILE_XTOL = 1e-12
+#: Points added between the two profile points that bracket a crossing far from the estimate [-].
+PROFILE_REFINE = 4
 #: Reference of the numerical floor: the engine at this tolerance [-] on this output grid [s].
 FLOOR_REFERENCE_RTOL, FLOOR_REFERENCE_DT = 1e-10, 1e-3
 #: Exit code of ``buccalmass fit`` when the fit did not converge (outputs are still written).
@@ -379,6 +381,10 @@ class FitProblem:
     def parameters(self, theta) -> Parameters:
         """The full parameter set with the free ones at ``theta`` (SI)."""
         return self.base.replace(**{n: float(v) for n, v in zip(self.names, theta)})
+
+    def start_values(self) -> np.ndarray:
+        """The first start of the search: the base values of the free parameters (SI)."""
+        return np.array([self.base[nm] for nm in self.names])
 
     def members(self, theta) -> tuple[tuple, Parameters]:
         """What the engine runs for one value of the unknowns: (a stimulus per trace, parameters).
@@ -816,7 +822,7 @@ def _search(ev: _Evaluator, data_mm, n_starts: int, n_local: int, seed: int, say
     problem = ev.problem
     say(f"evaluating {n_starts} starts")
     sobol = qmc.Sobol(d=problem.n_free, scramble=True, seed=seed).random_base2(int(math.ceil(math.log2(max(n_starts, 2)))))
-    base_z = np.clip(problem.scaled([problem.base[nm] for nm in problem.names]), 0.0, 1.0)
+    base_z = np.clip(problem.scaled(problem.start_values()), 0.0, 1.0)
     starts = np.vstack([base_z[None, :], sobol])
     x, ok = ev.model_mm(starts)
     off = _best_offsets(np.nan_to_num(x), data_mm[None, :]) if problem.fit_offset else np.zeros(len(starts))
@@ -966,6 +972,31 @@ def _profile(ev, result: FitResult, i: int, z_hat, off_hat, rss_min, threshold, 
                     extended = True
         if not extended:
             break
+
+    # a crossing bracketed by two points of the outer grid (farther apart than one stderr, or the
+    # stderr infinite) is located by PROFILE_REFINE more points between them, one stacked round
+    todo = {side: np.empty(0) for side in (-1, 1)}
+    for side in (-1, 1):
+        z_line = np.concatenate([[z_hat[i]], zs[side]])
+        r_line = np.concatenate([[rss_min], rss[side]])
+        above = np.flatnonzero(r_line > threshold)
+        if above.size:
+            a, b = z_line[above[0] - 1], z_line[above[0]]
+            if not abs(b - a) <= sd_z[i]:
+                todo[side] = a + (b - a) * np.arange(1, PROFILE_REFINE + 1) / (PROFILE_REFINE + 1)
+    grid = np.concatenate([todo[-1], todo[1]])
+    if grid.size:
+        Z0, off0 = starts(grid)
+        sol = _solve_stacked(ev, np.repeat(data_mm[None, :], grid.size, axis=0), Z0, off0, fixed=i, max_nfev=MAX_NFEV_PROFILE,
+                             tol=PROFILE_TOL, xtol=PROFILE_XTOL)
+        split = todo[-1].size
+        for side, sl in ((-1, slice(0, split)), (1, slice(split, None))):
+            zz = np.concatenate([zs[side], todo[side]])
+            order = np.argsort(np.abs(zz - z_hat[i]), kind="stable")
+            zs[side] = zz[order]
+            rss[side] = np.concatenate([rss[side], sol.rss_mm2[sl]])[order]
+            Zs[side] = np.vstack([Zs[side], sol.z[sl]])[order]
+            Os[side] = np.concatenate([Os[side], sol.offset_mm[sl]])[order]
 
     # the interval: first crossing of the threshold walking out from the estimate
     ends: dict[int, float | None] = {}

@@ -1,0 +1,130 @@
+"""``buccalmass infer``: the motor pattern (stimulus of I2 and I1/I3) that reproduces measured kinematics.
+
+Parses, loads, calls :func:`buccalmass.inference.infer` and writes ``DIR/infer.json``,
+``DIR/stimulus.csv`` (the best pattern; ``simulate --stimulus`` reads it) and ``DIR/infer.png``
+all at once: the folder is written beside the target and moved into place at the end, so an
+error or Ctrl-C leaves nothing half-written.  Exit codes: 0 converged, 2 bad input (nothing
+written), 3 (:data:`buccalmass.fitting.EXIT_NOT_CONVERGED`) not converged (outputs written).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from pathlib import Path
+from typing import List, Optional
+
+import typer
+
+from ..cli import _params, app
+from ..errors import InputError
+from ..io import atomic_directory
+
+OUTPUT_FILES = ("infer.json", "stimulus.csv", "infer.png")
+
+
+def check_out_folder(out: Path, marker: str) -> None:
+    """Fail before any work if ``out`` cannot receive the outputs (fit's rules: a new folder,
+    an empty one, or one holding a previous output with ``marker``)."""
+    if out.exists() and not out.is_dir():
+        raise InputError(f"--out {out}: exists and is not a folder")
+    if out.is_dir() and any(out.iterdir()) and not (out / marker).exists():
+        raise InputError(f"--out {out}: folder holds other files and no {marker}; choose a new or empty folder")
+    ancestor = out.parent.resolve()
+    while not ancestor.exists():
+        ancestor = ancestor.parent
+    try:  # a probe folder in the nearest existing ancestor, removed at once
+        os.rmdir(tempfile.mkdtemp(prefix=".buccalmass-probe.", dir=ancestor))
+    except OSError as exc:
+        raise InputError(f"--out {out}: cannot write in {ancestor} ({exc.strerror or exc})") from None
+
+
+def _bursts(text: str) -> tuple[int, int]:
+    """``i2=N,i1i3=M`` → (N, M)."""
+    counts = {"i2": 1, "i1i3": 1}
+    for part in (p for p in text.split(",") if p.strip()):
+        name, sep, value = part.partition("=")
+        name = name.strip()
+        if not sep or name not in counts:
+            raise InputError(f"--bursts {text!r}: expected i2=N,i1i3=M (bursts per muscle)")
+        try:
+            n = int(value)
+        except ValueError:
+            raise InputError(f"--bursts {text!r}: {value.strip()!r} is not a whole number") from None
+        if not 0 <= n <= 4:
+            raise InputError(f"--bursts {text!r}: give 0 to 4 bursts per muscle")
+        counts[name] = n
+    if counts["i2"] + counts["i1i3"] == 0:
+        raise InputError(f"--bursts {text!r}: at least one burst in all")
+    return counts["i2"], counts["i1i3"]
+
+
+@app.command("infer")
+def infer_command(
+    data: List[Path] = typer.Option(..., "--data", help="Measured trace CSV: time_s and x_m (m) or x_mm (mm); a simulate CSV as it is. Repeat for several traces of one behaviour (one pattern drives each)."),
+    out: Path = typer.Option(..., "--out", help="Folder for infer.json, stimulus.csv, infer.png."),
+    pattern: str = typer.Option("bursts", "--pattern", help="bursts (onset, offset, frequency of each burst) or piecewise (a frequency per interval, roughness penalty by GCV)."),
+    bursts: str = typer.Option("i2=1,i1i3=1", "--bursts", help="Bursts per muscle for --pattern bursts, e.g. i2=1,i1i3=2."),
+    interval: float = typer.Option(0.5, "--interval", help="Interval of --pattern piecewise [s]."),
+    bound: Optional[List[str]] = typer.Option(None, "--bound", help="Bounds of a feature: FEATURE=LOW:HIGH (s or Hz; frequencies within 0-30 Hz), e.g. i2_onset_s=0:2. Repeat."),
+    free: Optional[List[str]] = typer.Option(None, "--free", help="Model parameter fitted jointly: NAME or NAME=LOW:HIGH (SI units). Repeat."),
+    offset: bool = typer.Option(False, "--offset", help="Also fit one constant position offset shared by all traces (unknown landmark)."),
+    set_values: Optional[List[str]] = typer.Option(None, "--set", help="Change a fixed parameter: NAME=VALUE (SI units)."),
+    params_file: Optional[Path] = typer.Option(None, "--params", help="JSON/TOML file of parameter overrides (the fixed values)."),
+    starts: int = typer.Option(32, "--starts", help="Sobol starts over the bounds (rounded up to a power of two)."),
+    seed: int = typer.Option(0, "--seed", help="Seed of the Sobol starts (reproducible)."),
+    profiles: bool = typer.Option(True, "--profiles/--no-profiles", help="Profile-likelihood intervals and verdicts (bursts); --no-profiles: linearised intervals only, faster."),
+) -> None:
+    """Infer the motor pattern (I2 and I1/I3 stimulation) that reproduces measured odontophore kinematics, with intervals and identifiability."""
+    from ..fitting import EXIT_NOT_CONVERGED, parse_free, read_trace
+    from ..inference import BurstPattern, InferProblem, PiecewisePattern, infer, parse_bound
+
+    check_out_folder(out, "infer.json")
+    if pattern == "bursts":
+        shape = BurstPattern(*_bursts(bursts))
+    elif pattern == "piecewise":
+        if not (interval == interval and 0.05 <= interval <= 60.0):
+            raise InputError(f"--interval {interval:g}: give an interval from 0.05 to 60 s")
+        shape = PiecewisePattern(interval)
+    else:
+        raise InputError(f"--pattern {pattern!r}: use bursts or piecewise")
+    if isinstance(starts, bool) or starts < 1 or starts > 4096:
+        raise InputError(f"--starts {starts}: give a whole number from 1 to 4096")
+    traces = [read_trace(d) for d in data]
+    base = _params(set_values, params_file)
+    bounds = dict(parse_bound(b) for b in (bound or []))
+    problem = InferProblem(traces, shape, [parse_free(f) for f in (free or [])], base, bounds, fit_offset=offset)
+
+    from rich.console import Console
+
+    console = Console(stderr=True)
+    with console.status("inferring") as status:
+        result = infer(problem, n_starts=starts, seed=seed, profiles=profiles, progress=lambda text: status.update(f"infer: {text}"))
+
+    from ..plotting.infer import plot_infer
+
+    report = result.to_json()
+    figure = plot_infer(result)
+    stim = result.stimulus
+    with atomic_directory(out) as tmp:
+        (tmp / "infer.json").write_text(json.dumps(report, indent=2) + "\n", encoding="utf-8")
+        (tmp / "stimulus.csv").write_text(stim.to_frame().to_csv(index=False, float_format="%.17g"), encoding="utf-8")
+        figure.savefig(tmp / "infer.png", format="png", dpi=110)
+    typer.echo(f"{out}/: {', '.join(OUTPUT_FILES)}; {result.status}; {summary(result)}; rms residual {report['rms_residual_m'] * 1e3:.3g} mm")
+    if not result.converged:
+        raise SystemExit(EXIT_NOT_CONVERGED)
+
+
+def summary(result) -> str:
+    """One line: each burst's onset-offset and frequency (bursts), or the chosen penalty (piecewise)."""
+    if result.piecewise:
+        return f"piecewise, lambda {result.penalty['lambda']:g} (GCV), {result.penalty['effective_dof']:.1f} effective unknowns"
+    parts = []
+    for muscle, bursts in result.bursts.items():
+        for b in bursts:
+            parts.append(f"{muscle} {b['onset_s']['estimate']:.3f}-{b['offset_s']['estimate']:.3f} s at {b['frequency_hz']['estimate']:.3g} Hz")
+    lag = result.features.get("i1i3_lag_s")
+    if lag:
+        parts.append(f"I1/I3 onset - I2 onset {lag['estimate']:+.3f} s ({lag['identified']})")
+    return ", ".join(parts)

@@ -112,6 +112,8 @@ PROFILE_TOL = 1e-7
 #: xtol stopped every profile point at its start (profiles 800 times narrower than the
 #: linearised intervals on the README's example).
 PROFILE_XTOL = 1e-12
+#: Inner grid of a profile, in linearised stderr from the estimate on each side (ending at 4) [-].
+PROFILE_STEPS = (0.5, 1.0, 1.5, 2.0, 2.5, 3.0, 4.0)
 #: Points added between the two profile points that bracket a crossing far from the estimate [-].
 PROFILE_REFINE = 4
 #: Reference of the numerical floor: the engine at this tolerance [-] on this output grid [s].
@@ -701,7 +703,7 @@ class FitResult:
             "numerical_floor": {
                 "rms_m": self.floor_rms_m, "max_m": self.floor_max_m, "offset_m": self.offset_floor_m,
                 "reference": f"engine at rtol {FLOOR_REFERENCE_RTOL:g} on a {FLOOR_REFERENCE_DT:g}-s grid",
-                "rule": "floor of a parameter = |pinv(J) (x_fit - x_ref)| + |pinv(J) (x_default - x_ref)| at the estimate "
+                "rule": "floor of a parameter = sum_j |pinv(J)_ij| max(|x_fit - x_ref|, |x_default - x_ref|)_j at the estimate "
                         "(x_fit: the fit's model; x_default: the engine at its default tolerance and grid, as simulate writes); "
                         "both intervals widened by it on each side (docs/fitting.md)",
             },
@@ -762,6 +764,7 @@ def fit(
     n_local: int = 3,
     seed: int = 0,
     profiles: bool = True,
+    profile_steps: tuple = PROFILE_STEPS,
     progress: Callable[[str], None] | None = None,
 ) -> FitResult:
     """Fit the free parameters (and the offset) of ``problem`` to its traces.
@@ -778,6 +781,8 @@ def fit(
     profiles : bool
         Compute the profile-likelihood intervals and the verdicts (else ``identified`` is
         decided from the linearised intervals only and ``profile_ci95`` is empty).
+    profile_steps : tuple of float
+        Inner profile grid in linearised stderr on each side of the estimate (ending at 4) [-].
     progress : callable, optional
         Called with a short text at each stage.
 
@@ -802,7 +807,7 @@ def fit(
         threshold = result.profile_threshold_m2 / POSITION_SCALE**2
         for i in range(problem.n_free):
             say(f"profile of {problem.names[i]}")
-            _profile(ev, result, i, z_hat, off_hat, rss, threshold, sd_z, data_mm, J)
+            _profile(ev, result, i, z_hat, off_hat, rss, threshold, sd_z, data_mm, J, profile_steps)
             widen_profile_interval(result.parameters[i])
         best_profile = min((float(np.min(e.profile_rss_m2)) for e in result.parameters if e.profile_rss_m2.size), default=math.inf)
         if best_profile < result.rss_m2 * (1 - 1e-6):
@@ -901,7 +906,7 @@ def _linearised(ev: _Evaluator, final: _Stacked, data_mm, start_report) -> tuple
     return result, J, sd[:p]
 
 
-def _profile_grid(z: float, se: float, side: int, inner: bool) -> np.ndarray:
+def _profile_grid(z: float, se: float, side: int, inner: bool, steps=None) -> np.ndarray:
     """Scaled values on one side (+1/-1) of the estimate z: out to 4 stderr (inner), then to the bound."""
     room = (1.0 - z) if side > 0 else z
     if room <= _AT_BOUND:
@@ -911,7 +916,7 @@ def _profile_grid(z: float, se: float, side: int, inner: bool) -> np.ndarray:
         if reach >= room:
             d = np.linspace(room / 6, room, 6)
         else:
-            d = reach * np.array([0.5, 1.0, 1.5, 2.0, 2.5, 3.0, 4.0]) / 4.0
+            d = se * np.asarray(PROFILE_STEPS if steps is None else steps, dtype=float)
     else:
         if reach >= room:
             return np.empty(0)
@@ -919,7 +924,7 @@ def _profile_grid(z: float, se: float, side: int, inner: bool) -> np.ndarray:
     return z + side * d
 
 
-def _profile(ev, result: FitResult, i: int, z_hat, off_hat, rss_min, threshold, sd_z, data_mm, J) -> None:
+def _profile(ev, result: FitResult, i: int, z_hat, off_hat, rss_min, threshold, sd_z, data_mm, J, steps=None) -> None:
     """Fill the profile, its interval and the verdict of parameter i (in place).
 
     The grid (scaled units) runs out from the estimate to 4 linearised stderr on each side (or
@@ -947,7 +952,7 @@ def _profile(ev, result: FitResult, i: int, z_hat, off_hat, rss_min, threshold, 
         Z0[:, i] = grid
         return Z0, off0
 
-    zs = {side: _profile_grid(z_hat[i], sd_z[i], side, True) for side in (-1, 1)}
+    zs = {side: _profile_grid(z_hat[i], sd_z[i], side, True, steps) for side in (-1, 1)}
     rss = {side: np.empty(0) for side in (-1, 1)}
     Zs = {side: np.empty((0, problem.n_free)) for side in (-1, 1)}
     Os = {side: np.empty(0) for side in (-1, 1)}  # the re-optimised offset [mm]
@@ -1098,10 +1103,12 @@ def numerical_floor(ev: _Evaluator, result: FitResult, z_hat: np.ndarray, J: np.
     :data:`FLOOR_REFERENCE_DT` grid, interpolated to the data times): ``b_fit`` is the error of
     the model as the fit evaluates it (its tolerance and grid), ``b_default`` the error of the
     engine at its default tolerance and output grid (how ``simulate`` writes data, so what
-    noise-free data made by this package carry).  Each maps onto the unknowns through the
-    least-squares solution ``pinv(J) b``; the floor of an unknown is the sum of the two shifts'
-    magnitudes (the data's and the model's errors adding in the worst case), and each interval
-    is widened by it on both sides.  With noisy data it is negligible (stderr >> floor).
+    noise-free data made by this package carry).  The floor at sample j is
+    ``delta_j = max(|b_fit_j|, |b_default_j|)``; the floor of an unknown is the largest shift of
+    the least-squares solution that any error pattern within it can cause,
+    ``sum_j |pinv(J)_ij| delta_j`` (the error's pattern changes with the parameters: the adaptive
+    steps do), and each interval is widened by it on both sides.  With noisy data it is
+    negligible (a few % of the stderr at 0.1 mm of noise).
 
     Returns the floor of every fitted quantity in scaled units (offset last, in mm).
     """
@@ -1118,9 +1125,9 @@ def numerical_floor(ev: _Evaluator, result: FitResult, z_hat: np.ndarray, J: np.
         return np.zeros(J.shape[1])
     (x_fit, _), (x_ref, _), (x_def, _) = runs
     errors = np.vstack([x_fit[0] - x_ref[0], x_def[0] - x_ref[0]]) / POSITION_SCALE  # (2, n) [mm]
-    shifts = np.linalg.pinv(J, rcond=1e-9) @ errors.T  # (q, 2) scaled units (offset: mm)
-    floor_z = np.abs(shifts).sum(axis=1)
-    floor_m = np.abs(errors).max(axis=0) * POSITION_SCALE
+    delta_mm = np.abs(errors).max(axis=0)  # the floor at each sample [mm]
+    floor_z = np.abs(np.linalg.pinv(J, rcond=1e-9)) @ delta_mm  # the largest shift of any error within it
+    floor_m = delta_mm * POSITION_SCALE
     result.floor_rms_m = float(np.sqrt(np.mean(floor_m**2)))
     result.floor_max_m = float(floor_m.max())
     width = problem.high - problem.low

@@ -61,6 +61,10 @@ PIECEWISE_INTERVAL_S = 0.5
 #: Values of lambda tried by GCV (penalty on differences of frequencies scaled by 30 Hz) [-].
 GCV_LAMBDAS = tuple(10.0 ** k for k in (3, 2, 1, 0, -1, -2))
 MUSCLES = ("i2", "i1i3")
+#: Inner profile grid of a feature, in linearised stderr on each side [-]: 4 points, not fit's 7
+#: (a crossing near 1.96 stderr interpolated between 1 and 2 stderr of a parabola lands 0.7 %
+#: inside it; the profiles are most of the inference's cost).
+PROFILE_STEPS = (1.0, 2.0, 3.0, 4.0)
 
 
 @dataclass(frozen=True)
@@ -451,7 +455,8 @@ def infer(problem: InferProblem, *, n_starts: int = 32, n_local: int = 3, seed: 
     InferResult
     """
     if isinstance(problem.pattern, BurstPattern):
-        result = F.fit(problem, n_starts=n_starts, n_local=n_local, seed=seed, profiles=profiles, progress=progress)
+        result = F.fit(problem, n_starts=n_starts, n_local=n_local, seed=seed, profiles=profiles, profile_steps=PROFILE_STEPS,
+                       progress=progress)
         return _burst_result(problem, result)
     return _piecewise(problem, n_starts=n_starts, seed=seed, progress=progress or (lambda text: None))
 
@@ -631,7 +636,7 @@ def _piecewise(problem: InferProblem, *, n_starts: int, seed: int, progress) -> 
             F.model_positions(problem, theta[None, :], rtol=Tolerances().rtol, dt=SaveAt().dt)]
     if all(ok.all() for _, ok in runs):
         errs = np.vstack([runs[0][0][0] - runs[1][0][0], runs[2][0][0] - runs[1][0][0]]) / F.POSITION_SCALE
-        floor_z = np.abs(Hinv @ J.T @ errs.T).sum(axis=1)
+        floor_z = np.abs(Hinv @ J.T) @ np.abs(errs).max(axis=0)
     width = problem.high - problem.low
     zq = 1.959963984540054  # normal 97.5 % point (Bayesian band)
     lo = np.clip(theta - (zq * sd_z[:p] + floor_z[:p]) * width, problem.low, problem.high)

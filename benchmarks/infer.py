@@ -61,6 +61,8 @@ def main() -> dict:
         "status": result.status,
         "load_average": os.getloadavg()[0],
         "cores": os.cpu_count(),
+        "features": {k: {"estimate": round(v["estimate"], 4), "ci95": [round(c, 4) for c in v["ci95"]], "identified": v["identified"]}
+                     for k, v in result.features.items()},
     }
 
 

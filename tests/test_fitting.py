@@ -305,14 +305,14 @@ def test_model_positions_are_the_engine_runs_at_the_data_times():
 
 @pytest.mark.slow
 def test_the_readme_example_intervals_hold_the_truth():
-    """The README's fit: noise-free data from `simulate --quasi-static` at the engine's defaults
-    (rtol 1e-6, 1-ms grid) with F_o,I2 = 0.3 N.  The residuals are the solver's error, not noise;
+    """The README's fit: noise-free data from `simulate --quasi-static` at the command's defaults
+    (rtol 1e-7, 1-ms grid) with F_o,I2 = 0.3 N.  The residuals are the solver's error, not noise;
     with the numerical floor in the residual model both intervals of every parameter hold the
     values that made the data (README; without the floor hinge_e1 was 3.99940 +- 3.0e-5 against 4.0,
     measured from this code)."""
     truth = Parameters.default().replace(i2_max_force=0.3)
     stim = parse_pulses(BITE)
-    ds = simulate(stim, truth, form="quasi-static")  # the README's `simulate ... --quasi-static`: engine defaults
+    ds = simulate(stim, truth, form="quasi-static", tolerances=Tolerances(rtol=1e-7))  # the README's `simulate ... --quasi-static` (its --rtol default 1e-7)
     free = [F.free_parameter("i2_max_force", 0.1, 0.5), F.free_parameter("i1i3_max_force", 0.3, 1.2), F.free_parameter("hinge_e1", 1.0, 10.0)]
     result = F.fit(F.FitProblem([F.make_trace(ds["time"].values, ds["x_m"].values, "bite")], [stim], free, fit_offset=True))
     assert result.converged, result.status
@@ -321,6 +321,6 @@ def test_the_readme_example_intervals_hold_the_truth():
         assert est.ci95[0] < truth[est.name] < est.ci95[1], est
         assert est.profile_ci95[0] < truth[est.name] < est.profile_ci95[1], est
     assert result.offset_ci95_m[0] < 0.0 < result.offset_ci95_m[1]
-    # the floor is the size of the engine's error: data at rtol 1e-6 differ from rtol 1e-11 by
-    # 1.8e-6 m at most on this bite (measured from this code, docs/fitting.md)
+    # the floor is the size of the engine's error: at rtol 1e-6 (the engine's default, which the
+    # floor uses) x differs from rtol 1e-11 by 1.8e-6 m at most on this bite (measured from this code, docs/fitting.md)
     assert 1e-7 < result.floor_max_m < 1e-5

@@ -1142,10 +1142,25 @@ def numerical_floor(ev: _Evaluator, result: FitResult, z_hat: np.ndarray, J: np.
 
 
 def widen_profile_interval(est: ParameterEstimate) -> None:
-    """The profile interval widened by the numerical floor on each closed side, within the bounds."""
+    """The profile interval widened by the numerical floor on each closed side, and never
+    narrower there than the linearised interval (which includes the floor), within the bounds.
+
+    Where the solver's jitter makes the profile's RSS rise faster than the curvature of the
+    model allows (noise-free data: every profile point sits ~10^3 s^2 up), the crossing says
+    nothing and the linearised interval stands; with noisy data the two agree (docs/fitting.md).
+    """
     lo, hi = est.profile_ci95
-    est.profile_ci95 = (None if lo is None else max(lo - est.floor, est.bounds[0]),
-                        None if hi is None else min(hi + est.floor, est.bounds[1]))
+    if lo is not None:
+        lo = lo - est.floor
+        if math.isfinite(est.ci95[0]):
+            lo = min(lo, est.ci95[0])
+        lo = max(lo, est.bounds[0])
+    if hi is not None:
+        hi = hi + est.floor
+        if math.isfinite(est.ci95[1]):
+            hi = max(hi, est.ci95[1])
+        hi = min(hi, est.bounds[1])
+    est.profile_ci95 = (lo, hi)
 
 
 # --------------------------------------------------------------------------- replicates (coverage)

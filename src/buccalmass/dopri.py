@@ -67,9 +67,11 @@ import math
 import numpy as np
 from numba import njit
 
-from .dynamics import N_STATE, S_A_I1I3, S_A_I2, S_X, activation_inputs, rhs_quasi_static
+from .dynamics import N_STATE, S_A_I1I3, S_A_I2, S_FM, S_V, S_X, _common_rates, activation_inputs, quasi_static_velocity_of_state
 from .forces import i1i3_active_axial_force, muscle_axial_forces, muscle_state
+from .hinge import protraction_weight
 from .muscle import active_fraction
+from .status import MAX_STEPS, NOT_FINITE, OK, STEP_TOO_SMALL
 from .summary import moves_peak_time
 
 __all__ = [
@@ -90,8 +92,9 @@ __all__ = [
     "PAUSED",
 ]
 
-# Status codes of a run.
-OK, MAX_STEPS, NOT_FINITE, STEP_TOO_SMALL, EVENT, PAUSED, RUNNING = 0, 1, 2, 3, 4, 5, -1
+# Return codes of the step loop: the outcomes OK, MAX_STEPS, NOT_FINITE, STEP_TOO_SMALL of
+# :mod:`buccalmass.status` (the one enumeration), and, negative, the states of a run not yet ended.
+EVENT, PAUSED, RUNNING = -2, -3, -1
 
 Q, Q_ACTIVE, T_ACTIVE = N_STATE, N_STATE + 1, N_STATE + 2
 N_WORK = N_STATE + 3
@@ -123,20 +126,25 @@ _D5, _D6, _D7 = 701980252875.0 / 199316789632.0, -1453857185.0 / 822651844.0, 69
 
 @njit(cache=True)
 def _rates(t, y, args, out):
-    """dy/dt of the work vector: :func:`rhs_quasi_static` and the three quadratures.
+    """dy/dt of the work vector: :func:`buccalmass.dynamics.rhs_quasi_static` and the three quadratures.
 
     The rates function of the open-loop path in the form every rates function of this
     integrator has, ``rates(t, y, args, out)``; here ``args = (u_i2, u_i1i3, p)`` (the
-    inputs of eq 6a and the parameter record) and ``t`` [s] is not used.
+    inputs of eq 6a and the parameter record) and ``t`` [s] is not used.  The muscles'
+    velocity-independent terms (the ring's geometry, its Newton solve) are computed once
+    (:func:`buccalmass.forces.muscle_state`) and serve the velocity and the quadratures: the
+    same operations as :func:`~buccalmass.dynamics.rhs_quasi_static` followed by the
+    quadratures, so the same numbers bit for bit (tests/test_dopri_engine.py).
     """
     u_i2, u_i1i3, p = args
-    d = rhs_quasi_static(y[:N_STATE], u_i2, u_i1i3, p)
-    for i in range(N_STATE):
-        out[i] = d[i]
-    v = d[S_X]
     a0 = p.activation_offset
+    x = y[S_X]
     act_i1i3 = active_fraction(y[S_A_I1I3], a0)
-    state = muscle_state(y[S_X], active_fraction(y[S_A_I2], a0), act_i1i3, p)
+    state = muscle_state(x, active_fraction(y[S_A_I2], a0), act_i1i3, p)
+    v = quasi_static_velocity_of_state(state, x, y[S_FM], 0.0, 0.0, 0.0, p)
+    out[S_X] = v
+    out[S_V] = 0.0
+    _common_rates(y, v, protraction_weight(v, 0.0), u_i2, u_i1i3, p, out)
     out[Q] = muscle_axial_forces(state, v, p)[1]
     out[Q_ACTIVE] = i1i3_active_axial_force(state, v, p) if act_i1i3 > 0.0 else 0.0
     out[T_ACTIVE] = 0.0  # accumulated per step from the dense output (_indicator_time)

@@ -50,11 +50,13 @@ __all__ = [
     "net_force",
     "quasi_static_velocity",
     "quasi_static_velocity_loaded",
+    "quasi_static_velocity_of_state",
     "rhs_full",
     "rhs_quasi_static",
     "rhs_quasi_static_loaded",
     "sample_outputs",
     "sample_outputs_into",
+    "sample_row_into",
     "SAMPLE_COLUMNS",
 ]
 
@@ -201,7 +203,17 @@ def quasi_static_velocity_loaded(
     Source of the term: the C++ kinetic model of the Chiel lab adds its seaweed force to
     the anterior axial force (CWRUChielLab/AplysiaFeedingKineticModel, line 979; no code copied).
     """
-    state = muscle_state(x, act_i2, act_i1i3, p)
+    return quasi_static_velocity_of_state(muscle_state(x, act_i2, act_i1i3, p), x, maxwell_force, load_protracting, load_retracting,
+                                          load_hold, p)
+
+
+@njit(cache=True)
+def quasi_static_velocity_of_state(state, x: float, maxwell_force: float, load_protracting: float, load_retracting: float,
+                                   load_hold: float, p) -> float:
+    """:func:`quasi_static_velocity_loaded` from the velocity-independent muscle terms ``state``
+    (:func:`buccalmass.forces.muscle_state` at ``x`` [m]) [m/s]: for callers that need the
+    geometry for more than the velocity (the compiled integrator's quadratures), so the ring's
+    Newton solve runs once per evaluation."""
     xh = x - p.hinge_zero_position
     elastic_p = hinge_elastic_force(xh, 1.0, p) - load_protracting  # the load acts like a (negative) spring force
     elastic_r = hinge_elastic_force(xh, 0.0, p)
@@ -331,27 +343,38 @@ def sample_outputs(states, full: bool, p):
 def sample_outputs_into(states, full: bool, p, out) -> None:
     """:func:`sample_outputs` written into ``out`` (n x 11, e.g. a view of a larger array)."""
     n = states.shape[0]
-    a0 = p.activation_offset
     for i in range(n):
         y = states[i]
-        v = state_velocity(y, full, p)
-        act_i2 = active_fraction(y[S_A_I2], a0)
-        act_i1i3 = active_fraction(y[S_A_I1I3], a0)
-        w = protraction_weight(v, p.hinge_switch_velocity if full else 0.0)
-        state = muscle_state(y[S_X], act_i2, act_i1i3, p)  # its geometry is kinematics(x): no second call
-        f_i2, f_i1i3, f_hinge, _, _, _ = axial_forces(y[S_X], v, act_i2, act_i1i3, y[S_FM], w, p)
-        if not full and v == 0.0:
-            # stuck in the Filippov zone: the hinge supplies whatever force holds the sphere,
-            # between its retraction- and protraction-branch values
-            f_hinge = -(f_i2 + f_i1i3)
-        out[i, 0] = v
-        out[i, 1] = state.y
-        out[i, 2] = state.r
-        out[i, 3] = act_i2
-        out[i, 4] = act_i1i3
-        out[i, 5] = f_i2
-        out[i, 6] = f_i1i3
-        out[i, 7] = f_hinge
-        out[i, 8] = state.l_i2
-        out[i, 9] = state.l_i1i3
-        out[i, 10] = i1i3_active_axial_force(state, v, p)
+        sample_row_into(y, state_velocity(y, full, p), full, 0.0, p, out[i])
+
+
+@njit(cache=True)
+def sample_row_into(y, v: float, full: bool, load: float, p, row) -> None:
+    """The :data:`SAMPLE_COLUMNS` of one state ``y`` at velocity ``v`` [m/s] into ``row`` (11).
+
+    ``full``: the inertial form (smooth hinge switch); else quasi-static, where at v = 0 (the
+    Filippov stick zone) the hinge force is the reaction that balances the muscles and the
+    external ``load`` [N] (0 in the open loop; the closed loop's load on the odontophore).
+    The one place that computes the derived outputs of a state, for the open and the closed loop.
+    """
+    a0 = p.activation_offset
+    act_i2 = active_fraction(y[S_A_I2], a0)
+    act_i1i3 = active_fraction(y[S_A_I1I3], a0)
+    w = protraction_weight(v, p.hinge_switch_velocity if full else 0.0)
+    state = muscle_state(y[S_X], act_i2, act_i1i3, p)  # its geometry is kinematics(x): no second call
+    f_i2, f_i1i3, f_hinge, _, _, _ = axial_forces(y[S_X], v, act_i2, act_i1i3, y[S_FM], w, p)
+    if not full and v == 0.0:
+        # stuck in the Filippov zone: the hinge supplies whatever force holds the sphere,
+        # between its retraction- and protraction-branch values
+        f_hinge = -(f_i2 + f_i1i3) - load
+    row[0] = v
+    row[1] = state.y
+    row[2] = state.r
+    row[3] = act_i2
+    row[4] = act_i1i3
+    row[5] = f_i2
+    row[6] = f_i1i3
+    row[7] = f_hinge
+    row[8] = state.l_i2
+    row[9] = state.l_i1i3
+    row[10] = i1i3_active_axial_force(state, v, p)

@@ -9,7 +9,11 @@ tables here (:data:`TIME_COURSES`, :data:`SUMMARY`) by :func:`build_dataset`:
 * summary variables, one value per member (0-d for a single run): the outcome
   (``status``, ``message``), the summary of :mod:`buccalmass.summary`, the final
   state (``final_*``: where the run ends, from which its end equilibrium is found), the work
-  done (``steps``, ``rhs_evaluations``) and the self-checks of :mod:`buccalmass.checks`.
+  done (``steps``, ``rhs_evaluations``) and the self-checks of :mod:`buccalmass.checks`;
+* a closed-loop run (a controller as the input, :mod:`buccalmass.control`) has every one of
+  these and the closed loop's own: the time courses of :data:`LOOP_COURSES`, the summary of
+  :data:`LOOP_SUMMARY` and the event log :data:`EVENT_LOG` over ``event`` (member x event),
+  with the controller's neurons as the coordinate ``neuron``.
 """
 
 from __future__ import annotations
@@ -22,10 +26,13 @@ import numpy as np
 if TYPE_CHECKING:  # annotations only: xarray is imported where a Dataset is built
     import xarray as xr
 
-__all__ = ["Variable", "TIME_COURSES", "SUMMARY", "VARIABLES", "UNITS", "build_arrays", "build_dataset", "MEMBER"]
+__all__ = ["Variable", "TIME_COURSES", "SUMMARY", "LOOP_COURSES", "LOOP_SUMMARY", "EVENT_LOG", "VARIABLES", "UNITS", "build_arrays",
+           "build_dataset", "MEMBER", "EVENT"]
 
 #: Name of the batch dimension.
 MEMBER = "member"
+#: Name of the event log's dimension (closed loop).
+EVENT = "event"
 
 
 @dataclass(frozen=True)
@@ -78,11 +85,35 @@ SUMMARY: tuple[Variable, ...] = (
     Variable("form_difference_time_s", "s", "first time the two forms differ by more than 0.005 BML (NaN: never, or not compared)"),
 )
 
-VARIABLES: dict[str, Variable] = {v.name: v for v in TIME_COURSES + SUMMARY}
+#: Time courses of a closed-loop run beyond :data:`TIME_COURSES` (there ``i2_hz``, ``i1i3_hz`` are the controller's motor output).
+LOOP_COURSES: tuple[Variable, ...] = (
+    Variable("load_n", "N", "force of the external load on the odontophore, anterior positive"),
+    Variable("grasp", "1", "grasp state g"),
+    Variable("seaweed_attached", "1", "seaweed held in the tether (1) or broken (0)"),
+)
+
+#: Summary variables of a closed-loop run beyond :data:`SUMMARY`.
+LOOP_SUMMARY: tuple[Variable, ...] = (
+    Variable("n_events", "1", "neuron changes in the event log"),
+    Variable("located_events", "1", "state events located on the dense output"),
+    Variable("longest_quiet_s", "s", "longest time without a neuron change"),
+)
+
+#: The event log of a closed-loop run (member x event, padded with NaN / "" / -1 after ``n_events``).
+EVENT_LOG: tuple[Variable, ...] = (
+    Variable("event_time_s", "s", "time of a neuron change (located to 1e-10 s)"),
+    Variable("event_neuron", "", "neuron that changed"),
+    Variable("event_value", "1", "its new value (0/1)"),
+)
+
+VARIABLES: dict[str, Variable] = {v.name: v for v in TIME_COURSES + SUMMARY + LOOP_COURSES + LOOP_SUMMARY + EVENT_LOG}
 #: ``{name: unit}`` of every output variable, and ``time`` [s].
 UNITS: dict[str, str] = {"time": "s", **{v.name: v.unit for v in VARIABLES.values()}}
 
-_DTYPES = {"status": object, "message": object, "i1i3_protracts": bool, "steps": np.int64, "rhs_evaluations": np.int64}
+_DTYPES = {"status": object, "message": object, "i1i3_protracts": bool, "steps": np.int64, "rhs_evaluations": np.int64,
+           "n_events": np.int64, "located_events": np.int64, "event_neuron": object, "event_value": np.int8}
+_COURSES = TIME_COURSES + LOOP_COURSES
+_SUMMARIES = SUMMARY + LOOP_SUMMARY
 
 
 def _attrs(name: str) -> dict[str, str]:
@@ -90,19 +121,25 @@ def _attrs(name: str) -> dict[str, str]:
     return {"units": var.unit, "long_name": var.description} if var.unit else {"long_name": var.description}
 
 
-def build_arrays(courses: Mapping[str, np.ndarray], summary: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
+def build_arrays(courses: Mapping[str, np.ndarray], summary: Mapping[str, np.ndarray],
+                 events: Mapping[str, np.ndarray] | None = None) -> dict[str, np.ndarray]:
     """The schema's variables as plain arrays, member first, in the schema's order and dtypes.
 
-    ``courses``: time course name -> array (members x times), every name in :data:`TIME_COURSES`;
-    ``summary``: summary name -> array (members), every name in :data:`SUMMARY`.  The one
-    place that orders and types the outputs: :func:`build_dataset` wraps these arrays, and
-    code that must not import xarray (a sweep's workers) takes them as they are.
+    ``courses``: time course name -> array (members x times), every name in :data:`TIME_COURSES`
+    or :data:`LOOP_COURSES`; ``summary``: summary name -> array (members), every name in
+    :data:`SUMMARY` or :data:`LOOP_SUMMARY`; ``events``: event log name -> array (members x
+    events), names in :data:`EVENT_LOG`.  The one place that orders and types the outputs:
+    :func:`build_dataset` wraps these arrays, and code that must not import xarray (a sweep's
+    workers, a CSV writer) takes them as they are.
     """
-    unknown = sorted(set(courses) - {v.name for v in TIME_COURSES}) + sorted(set(summary) - {v.name for v in SUMMARY})
+    events = events or {}
+    unknown = (sorted(set(courses) - {v.name for v in _COURSES}) + sorted(set(summary) - {v.name for v in _SUMMARIES})
+               + sorted(set(events) - {v.name for v in EVENT_LOG}))
     if unknown:
         raise KeyError(f"not in the output schema: {', '.join(unknown)}")
-    out = {v.name: np.asarray(courses[v.name], dtype=float) for v in TIME_COURSES if v.name in courses}
-    out.update({v.name: np.asarray(summary[v.name], dtype=_DTYPES.get(v.name, float)) for v in SUMMARY if v.name in summary})
+    out = {v.name: np.asarray(courses[v.name], dtype=float) for v in _COURSES if v.name in courses}
+    out.update({v.name: np.asarray(summary[v.name], dtype=_DTYPES.get(v.name, float)) for v in _SUMMARIES if v.name in summary})
+    out.update({v.name: np.asarray(events[v.name], dtype=_DTYPES.get(v.name, float)) for v in EVENT_LOG if v.name in events})
     return out
 
 
@@ -114,6 +151,8 @@ def build_dataset(
     single: bool,
     member_variables: Mapping[str, tuple[np.ndarray, dict]] | None = None,
     attrs: Mapping | None = None,
+    events: Mapping[str, np.ndarray] | None = None,
+    coords: Mapping[str, tuple] | None = None,
 ) -> xr.Dataset:
     """A Dataset of the schema.
 
@@ -131,17 +170,22 @@ def build_dataset(
         Further per-member variables (name → (array, attributes)), e.g. the parameters that vary.
     attrs : mapping, optional
         Dataset attributes.
+    events : mapping, optional
+        Event log name → array (members x events); names in :data:`EVENT_LOG` (closed loop).
+    coords : mapping, optional
+        Further coordinates (name → (dims, values, attributes)), e.g. the controller's ``neuron``.
     """
     import xarray as xr  # here, not at import: the sweep command's process never builds a Dataset
 
     variables = {}
-    arrays = build_arrays(courses, summary)
+    events = events or {}
+    arrays = build_arrays(courses, summary, events)
     for name, data in arrays.items():
-        dims = (("time",) if name in courses else ()) if single else ((MEMBER, "time") if name in courses else (MEMBER,))
-        variables[name] = (dims, data[0] if single else data, _attrs(name))
+        inner = ("time",) if name in courses else (EVENT,) if name in events else ()
+        variables[name] = (inner if single else (MEMBER, *inner), data[0] if single else data, _attrs(name))
     for name, (data, var_attrs) in (member_variables or {}).items():
         variables[name] = ((), data[0], var_attrs) if single else ((MEMBER,), data, var_attrs)
-    coords = {}
+    coords = dict(coords or {})
     if time is not None:
         coords["time"] = ("time", np.asarray(time, dtype=float), {"units": "s", "long_name": "time"})
     if not single:

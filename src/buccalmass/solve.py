@@ -30,7 +30,6 @@ True
 from __future__ import annotations
 
 import math
-import sys
 from dataclasses import dataclass, replace
 from typing import Callable, Literal, Sequence, TYPE_CHECKING
 
@@ -51,7 +50,7 @@ from .timegrid import MAX_OUTPUT_SAMPLES, output_grid, run_duration
 if TYPE_CHECKING:  # annotations only: xarray is imported where a Dataset is built (schema.build_dataset)
     import xarray as xr
 
-__all__ = ["simulate", "Tolerances", "SaveAt", "output_grid", "MAX_OUTPUT_SAMPLES"]
+__all__ = ["simulate", "Tolerances", "SaveAt", "output_grid", "MAX_OUTPUT_SAMPLES", "state_courses", "sample_summary", "final_state_summary"]
 
 Form = Literal["full", "quasi-static"]
 
@@ -125,9 +124,16 @@ def simulate(
     """
     if output not in ("dataset", "arrays"):
         raise InputError(f"output must be 'dataset' or 'arrays', got {output!r}")
-    closed = _closed_loop(stimulus, params, form, solver, tolerances, save, duration, on_failure, progress, output)  # issue 14
-    if closed is not None:
-        return closed
+    run_itself = None if isinstance(stimulus, (Stimulus, list, tuple)) else getattr(stimulus, "simulate_input", None)
+    if run_itself is not None:
+        # an input whose schedule is decided online (a closed-loop controller, buccalmass.control)
+        # runs itself with the same arguments: this module never imports the layers above it
+        if not isinstance(save, SaveAt):
+            raise InputError(f"save must be a SaveAt, got {type(save).__name__}")
+        if on_failure not in ("raise", "status"):
+            raise InputError(f"on_failure must be 'raise' or 'status', got {on_failure!r}")
+        return run_itself(params, form=form, solver=solver, tolerances=tolerances, save=save, duration=duration,
+                          on_failure=on_failure, progress=progress, output=output)
     stimuli, many_s = _as_list(stimulus, Stimulus, "stimulus")
     param_list, many_p = _as_list(Parameters.default() if params is None else params, Parameters, "params")
     if form not in ("full", "quasi-static"):
@@ -154,41 +160,6 @@ def simulate(
         return arrays if time is None else {"time": time, **arrays}
     return build_dataset(time, courses, summary, single=not (many_s or many_p),
                          member_variables=_varying_parameters(problem, param_list), attrs=_attrs(problem, solver, param_list))
-
-
-def _closed_loop(stimulus, params, form, solver, tolerances, save, duration, on_failure, progress, output):
-    """A closed-loop input (a controller, issue 14): run it by :func:`buccalmass.control.simulate_closed_loop`
-    (compiled Dormand-Prince with located state events, docs/control.md); None for other inputs."""
-    spec = sys.modules.get("buccalmass.control.spec")
-    if spec is None:  # no controller can exist before its module is imported (and the open loop need not import it)
-        return None
-    ClosedLoop, Controller = spec.ClosedLoop, spec.Controller
-    if not isinstance(stimulus, (Controller, ClosedLoop)):
-        return None
-    if output != "dataset":
-        raise InputError("a closed-loop controller returns a Dataset (its event log has its own dimensions): pass output='dataset'")
-    if solver is not None:
-        raise InputError("a closed-loop controller runs with its own compiled solver (events located on its dense output): pass no solver")
-    if form != "quasi-static":
-        # the closed loop (compiled kernel and SciPy reference) integrates only the quasi-static form,
-        # whose force balance carries the load; the full form has no load term (docs/control.md)
-        raise InputError(f"form={form!r} with a controller: the closed loop integrates only the quasi-static form (where its load enters "
-                         "the force balance); pass form='quasi-static', or replay the run's motor output in the full form: "
-                         "simulate(buccalmass.control.replay_stimulus(run, controller), form='full', duration=...)")
-    if duration is None:
-        raise InputError("a closed-loop controller needs duration=SECONDS")
-    from .control.run import simulate_closed_loop
-
-    loop = stimulus if isinstance(stimulus, ClosedLoop) else ClosedLoop(stimulus)
-    tol = tolerances or Tolerances(1e-6)
-    ds = simulate_closed_loop(
-        loop.controller, params, duration, load=loop.load, thresholds=dict(loop.thresholds), rtol=tol.rtol,
-        output_interval=save.dt, summary_only=save.summary_only, on_failure=on_failure,
-    )
-    if progress is not None:  # one compiled call for the whole batch: done at once
-        n = ds.sizes.get("member", 1)
-        progress(n, n)
-    return ds
 
 
 def _as_list(obj, kind, name):
@@ -273,39 +244,60 @@ def _time_courses(raw: RawSolution, problem: Problem, stimuli) -> dict:
     states, P, t = raw.states, problem.P, problem.time
     n_chunks = max(1, min(64, t.size // 512)) if problem.n < 4 else 1
     derived = _derived(states, P, problem.form == "full", n_chunks)
+    freqs = [s.frequencies_at(t) for s in stimuli]
+    shape = states.shape[:2]
+    return state_courses(states, {name: derived[:, :, i] for i, name in enumerate(SAMPLE_COLUMNS)}, P,
+                         np.broadcast_to(np.stack([f[0] for f in freqs]), shape), np.broadcast_to(np.stack([f[1] for f in freqs]), shape))
+
+
+def state_courses(states: np.ndarray, derived: dict, P, i2_hz: np.ndarray, i1i3_hz: np.ndarray) -> dict:
+    """The schema's time courses (members x times) of the sampled states (members x times x
+    at least N_STATE), their derived outputs ``derived`` (:data:`~buccalmass.dynamics.SAMPLE_COLUMNS`
+    by name) and the stimulation frequencies [Hz] in force: the one place that names the
+    state's columns, for the open and the closed loop."""
     x = states[:, :, S_X]
-    courses = {name: derived[:, :, i] for i, name in enumerate(SAMPLE_COLUMNS)}
+    courses = dict(derived)
     courses["x_m"] = x
-    courses["x_bml"] = (x - P.rest_position[:, None]) / P.buccal_mass_length[:, None]
+    courses["x_bml"] = (x - P["rest_position"][:, None]) / P["buccal_mass_length"][:, None]
     courses["maxwell_force_n"] = states[:, :, S_FM]
     courses["a_i2"] = states[:, :, S_A_I2]
     courses["a_i1i3"] = states[:, :, S_A_I1I3]
-    freqs = [s.frequencies_at(t) for s in stimuli]
-    courses["i2_hz"] = np.broadcast_to(np.stack([f[0] for f in freqs]), x.shape)
-    courses["i1i3_hz"] = np.broadcast_to(np.stack([f[1] for f in freqs]), x.shape)
+    courses["i2_hz"] = i2_hz
+    courses["i1i3_hz"] = i1i3_hz
     return courses
+
+
+#: Summary variables that are NaN for a failed member.
+FAILED_NAN = ("peak_protraction_bml", "peak_time_s", "i1i3_protraction_impulse_ns", "i1i3_active_impulse_ns", "i1i3_active_time_s",
+              "final_x_bml", "final_act_i2", "final_act_i1i3", "final_maxwell_force_n")
 
 
 def _summary(raw: RawSolution, problem: Problem, courses) -> dict:
     """Summary variables per member: from the samples where there are samples, else the solver's quadratures."""
-    n = problem.n
+    out = sample_summary(problem.time if courses is not None else None, courses, problem.P, problem.n, raw.quadratures)
+    out.update(_final_state(raw, problem))
+    out["steps"], out["rhs_evaluations"] = raw.steps, raw.rhs_evaluations
+    return out
+
+
+def sample_summary(t, courses, P, n: int, quad: dict) -> dict:
+    """The summary of :mod:`buccalmass.summary` per member: from the samples ``courses`` at
+    times ``t`` [s] where there are samples, else the solver's quadratures ``quad`` (name ->
+    per-member array; NaN where neither)."""
     out = {name: np.full(n, np.nan) for name in
            ("peak_protraction_bml", "peak_time_s", "i1i3_protraction_impulse_ns", "i1i3_active_impulse_ns", "i1i3_active_time_s")}
-    quad = raw.quadratures
     for name in out:
         if name in quad:
             out[name][:] = quad[name]
     if courses is not None:
-        t = problem.time
+        a0 = P["activation_offset"]
         for b in range(n):
             # a contiguous row: protraction_summary is compiled for C arrays only once (not again for strided ones)
             out["peak_protraction_bml"][b], out["peak_time_s"][b], out["i1i3_protraction_impulse_ns"][b] = protraction_summary(
-                t, courses["x_bml"][b], np.ascontiguousarray(courses["f_i1i3_n"][b]))
+                t, np.ascontiguousarray(courses["x_bml"][b]), np.ascontiguousarray(courses["f_i1i3_n"][b]))
             if "i1i3_active_impulse_ns" not in quad:
                 out["i1i3_active_impulse_ns"][b], out["i1i3_active_time_s"][b] = active_summary(
-                    t, courses["a_i1i3"][b] - problem.P[b].activation_offset, courses["f_i1i3_active_n"][b])
-    out.update(_final_state(raw, problem))
-    out["steps"], out["rhs_evaluations"] = raw.steps, raw.rhs_evaluations
+                    t, courses["a_i1i3"][b] - a0[b], courses["f_i1i3_active_n"][b])
     return out
 
 
@@ -314,15 +306,18 @@ FINAL_STATE = ("final_x_bml", "final_act_i2", "final_act_i1i3", "final_maxwell_f
 
 
 def _final_state(raw: RawSolution, problem: Problem) -> dict:
-    """Where each run ends: displacement [BML], activations Act (eq 6c) [-], Maxwell force [N],
-    from the solver's final state or, for solvers that keep only samples, the last sample
-    (the sample at the duration: the same state)."""
-    y = raw.final_state if raw.final_state is not None else raw.states[:, -1, :]
-    P = problem.P
-    a0 = P.activation_offset
+    """Where each run ends (:func:`final_state_summary`), from the solver's final state or, for
+    solvers that keep only samples, the last sample (the sample at the duration: the same state)."""
+    return final_state_summary(raw.final_state if raw.final_state is not None else raw.states[:, -1, :], problem.P)
+
+
+def final_state_summary(y: np.ndarray, P) -> dict:
+    """The schema's ``final_*`` of the final states ``y`` (members x at least N_STATE):
+    displacement [BML], activations Act (eq 6c) [-], Maxwell force [N]."""
+    a0 = np.asarray(P["activation_offset"])
     act = lambda a: np.clip(a - a0, 0.0, 1.0)  # [1] eq 6c
     return {
-        "final_x_bml": (y[:, S_X] - P.rest_position) / P.buccal_mass_length,
+        "final_x_bml": (y[:, S_X] - np.asarray(P["rest_position"])) / np.asarray(P["buccal_mass_length"]),
         "final_act_i2": act(y[:, S_A_I2]),
         "final_act_i1i3": act(y[:, S_A_I1I3]),
         "final_maxwell_force_n": y[:, S_FM].copy(),
@@ -357,7 +352,7 @@ def _assemble(raw: RawSolution, problem: Problem, solver, stimuli) -> tuple[np.n
     status, message = raw.status.copy(), raw.message.copy()
     failed = checks.check_members(status, message, problem.time, courses, problem.P, extra["integration_error_bml"]
                                   if getattr(solver, "checks_accuracy", False) and problem.form == "full" else None)
-    for name in ("peak_protraction_bml", "peak_time_s", "i1i3_protraction_impulse_ns", "i1i3_active_impulse_ns", "i1i3_active_time_s", *FINAL_STATE):
+    for name in FAILED_NAN:
         summary[name][failed] = np.nan
     summary["i1i3_protracts"] = np.array([i1i3_protracts(x) if s == "ok" else False for x, s in zip(summary["i1i3_protraction_impulse_ns"], status)])
     summary.update(extra, status=status, message=message)

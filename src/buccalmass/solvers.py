@@ -27,6 +27,7 @@ from typing import Callable, ClassVar
 
 import numpy as np
 
+from . import status as outcome
 from .errors import InputError
 
 # .dynamics (numba) is imported inside the methods that run a solver, not with this module: a
@@ -133,7 +134,7 @@ class RawSolution:
 def _raw(problem: Problem, states) -> RawSolution:
     n = problem.n
     return RawSolution(
-        problem.time, states, np.full(n, "ok", dtype=object), np.full(n, "integration succeeded", dtype=object),
+        problem.time, states, np.full(n, outcome.name(outcome.OK), dtype=object), np.full(n, outcome.message(outcome.OK), dtype=object),
         np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64), {},
     )
 
@@ -186,7 +187,7 @@ class _Scipy:
             raw.steps[b] += stats[0]
             raw.rhs_evaluations[b] += stats[1]
             if not ok:
-                raw.status[b], raw.message[b] = "solver_failed", msg
+                raw.status[b], raw.message[b] = outcome.name(outcome.SOLVER_FAILED), outcome.message(outcome.SOLVER_FAILED, detail=msg)
                 return
 
 
@@ -298,10 +299,6 @@ def _lapack(name: str, *arrays):
 
 #: With a progress callback, batches of at most this many members are integrated one by one with pauses.
 PAUSED_MEMBERS = 4
-
-#: Status names of the compiled integrator's codes (:mod:`buccalmass.dopri`).
-DOPRI_STATUS = {0: "ok", 1: "max_steps", 2: "not_finite", 3: "step_too_small"}
-
 
 class DormandPrince:
     """The compiled Dormand–Prince 5(4) (:mod:`buccalmass.dopri`), quasi-static form,
@@ -424,8 +421,8 @@ class DormandPrince:
         raw.steps[:] = carries[:, dopri.C_STEPS]
         raw.rhs_evaluations[:] = carries[:, dopri.C_NFEV]
         for b in np.flatnonzero(codes != dopri.OK):
-            raw.status[b] = DOPRI_STATUS[codes[b]]
-            raw.message[b] = _dopri_message(codes[b], carries[b, dopri.C_T_FAIL], self.max_steps)
+            raw.status[b] = outcome.name(codes[b])
+            raw.message[b] = outcome.message(codes[b], t=carries[b, dopri.C_T_FAIL], max_steps=self.max_steps)
         raw.quadratures = {
             "peak_protraction_bml": carries[:, dopri.C_PEAK].copy(),
             "peak_time_s": carries[:, dopri.C_PEAK_T].copy(),
@@ -435,14 +432,6 @@ class DormandPrince:
         }
         raw.final_state = works[:, 0, :N_STATE].copy()  # where each run ended (also summary-only)
         return raw
-
-
-def _dopri_message(code: int, t: float, max_steps: int) -> str:
-    return {
-        1: f"the integrator reached its limit of {max_steps:,} steps at t = {t:.6g} s (DormandPrince(max_steps=...))",
-        2: f"the state or the velocity became non-finite at t = {t:.6g} s (no force balance within 10 m/s)",
-        3: f"step size underflow at t = {t:.6g} s: the right-hand side is discontinuous or the tolerance too tight",
-    }[int(code)]
 
 
 def default_solver(form: str):

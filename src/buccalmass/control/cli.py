@@ -21,7 +21,9 @@ def simulate_controller(controller: str, load: str | None, duration, params, out
         raise InputError(f"--duration must be a positive number of seconds, got {duration:g}")
     check_outputs(out)
     ds = simulate_closed_loop(ctl, params, duration, load=ld, rtol=rtol, output_interval=output_interval, on_failure="raise")
-    files = write_closed_loop(ds, out)
+    from ..provenance import provenance
+
+    files = write_closed_loop(ds, out, provenance(params))
     return (
         f"{', '.join(map(str, files))}: {ds.sizes['time']} samples, controller {ctl.name}"
         f"{'' if ld is None else f', load {ld.name}'}, {int(ds['n_events'])} events, status {ds['status'].item()}, "

@@ -1,13 +1,20 @@
-"""Writing closed-loop runs: NetCDF with the event log inside, or CSV with ``RUN.events.csv`` beside it."""
+"""Writing closed-loop runs: NetCDF with the event log inside, or CSV with ``RUN.events.csv`` beside it.
+
+Both carry the provenance of every output (:mod:`buccalmass.provenance`): the NetCDF file in its
+attributes, the CSV file and the event file each in a sidecar ``<file>.provenance.json``.
+"""
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
-
-import xarray as xr
+from typing import TYPE_CHECKING
 
 from ..errors import InputError
-from ..io import atomic_write_text, check_writable, write_run
+from ..io import atomic_path, check_writable, write_run
+
+if TYPE_CHECKING:
+    import xarray as xr
 
 __all__ = ["events_path", "check_outputs", "write_closed_loop"]
 
@@ -26,8 +33,10 @@ def check_outputs(out: Path) -> None:
             raise InputError(f"--out {exc}") from None
 
 
-def write_closed_loop(ds: xr.Dataset, out: Path) -> list[Path]:
-    """Write a single closed-loop run (all or nothing); returns the files written."""
+def write_closed_loop(ds: xr.Dataset, out: Path, provenance: dict | None = None) -> list[Path]:
+    """Write a single closed-loop run (all or nothing) with its ``provenance``
+    (:func:`buccalmass.provenance.provenance`); returns the files written."""
+    from ..provenance import sidecar_path
     from .run import event_table
 
     out = Path(out)
@@ -38,12 +47,20 @@ def write_closed_loop(ds: xr.Dataset, out: Path) -> list[Path]:
         events = event_table(ds)
         lines = ["time_s,neuron,value"] + [f"{t!r},{n},{v}" for t, n, v in zip(events.time_s.tolist(), events.neuron, events.value)]
         ev = events_path(out)
-        atomic_write_text(ev, "\n".join(lines) + "\n")
-        try:
-            write_run(body, out)
-        except BaseException:
-            ev.unlink(missing_ok=True)
-            raise
+        # the event file and its sidecar are renamed into place only once the run's CSV and its sidecar are
+        with atomic_path(ev) as ev_tmp, atomic_path(sidecar_path(ev)) if provenance is not None else _nothing() as ev_side:
+            ev_tmp.write_text("\n".join(lines) + "\n", encoding="utf-8")
+            if provenance is not None:
+                ev_side.write_text(json.dumps(provenance, indent=2) + "\n", encoding="utf-8")
+            write_run(body, out, provenance)
         return [out, ev]
-    write_run(body, out)
+    write_run(body, out, provenance)
     return [out]
+
+
+class _nothing:
+    def __enter__(self):
+        return None
+
+    def __exit__(self, *exc):
+        return False

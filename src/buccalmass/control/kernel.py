@@ -34,10 +34,9 @@ from numba import njit
 
 from .. import dopri
 from ..dopri import C_J_OUT, C_NEED_K1, C_NFEV, C_PEAK, C_STEPS, C_T, first_sample, fresh_carry, integrate
-from ..dynamics import S_X
-from ..forces import axial_forces, kinematics
-from ..hinge import protraction_weight
+from ..dynamics import N_STATE, SAMPLE_COLUMNS, S_X, sample_row_into
 from ..muscle import active_fraction
+from ..status import CHATTERING, MAX_EVENTS, MAX_STEPS, NAMES, NOT_FINITE, OK, STALLED, STEP_TOO_SMALL
 from ..threads import run_ranges
 from .logic import (
     MAX_SWEEPS,
@@ -60,19 +59,18 @@ from .spec import SIG_ACT_I1I3, SIG_ACT_I2, SIG_F_I1I3, SIG_GRASP, SIG_TIME, SIG
 CHATTER_EVENTS = 64
 CHATTER_WINDOW = 1e-3
 
-OK, MAX_STEPS, NOT_FINITE, STEP_TOO_SMALL, CHATTERING, MAX_EVENTS, STALLED = 0, 1, 2, 3, 4, 5, 6
-STATUS_NAMES = ("ok", "max_steps", "not_finite", "step_too_small", "chattering", "max_events", "stalled")
-STATUS_MESSAGES = (
-    "integration succeeded",
-    "maximum number of steps reached at t = {t:.6g} s: raise max_steps",
-    "the state or the velocity became non-finite at t = {t:.6g} s (no force balance within 10 m/s?)",
-    "step size underflow at t = {t:.6g} s: the right-hand side is discontinuous or the tolerance too tight",
-    "chattering at t = {t:.6g} s: the controller switched without settling (add hysteresis to the comparators)",
-    "event log full at t = {t:.6g} s: raise max_events",
-    "stalled: no neuron changed for {gap:.6g} s (longer than stall_time_s); stuck in a stick zone or at an equilibrium?",
-)
-N_INFO = 8  # status, t_fail, steps, rhs evaluations, events, longest gap [s], peak [BML], located events
+#: The outcomes' names (:mod:`buccalmass.status`, the one enumeration of every solver).
+STATUS_NAMES = NAMES
 
+# What :func:`_member` reports per member (``info``), by name: outcome code, time of the failure
+# [s], steps, right-hand-side evaluations, neuron changes logged, longest time without one [s],
+# peak over the output samples [BML], located events, then the final state (N_LOOP_STATE values).
+I_STATUS, I_T_FAIL, I_STEPS, I_NFEV, I_EVENTS, I_GAP, I_PEAK, I_LOCATED, I_FINAL = range(9)
+N_INFO = I_FINAL + N_LOOP_STATE
+
+#: Columns of :func:`sample_mechanics`: the open loop's derived outputs (one definition,
+#: :func:`buccalmass.dynamics.sample_row_into`) and the load on the odontophore [N].
+LOOP_SAMPLE_COLUMNS = SAMPLE_COLUMNS + ("load_n",)
 
 
 @njit(cache=True)
@@ -216,14 +214,8 @@ def _member(p, y0, neuron_init, comp_signal, comp_arg, comp_sign, thr_on, thr_of
                     drive_out[j, 1] = f13
                     drive_out[j, 2] = 1.0 if attached else 0.0
             j_first = int(carry[C_J_OUT])
-            if code == dopri.MAX_STEPS:
-                status = MAX_STEPS
-                break
-            if code == dopri.NOT_FINITE:
-                status = NOT_FINITE
-                break
-            if code == dopri.STEP_TOO_SMALL:
-                status = STEP_TOO_SMALL
+            if code == MAX_STEPS or code == NOT_FINITE or code == STEP_TOO_SMALL:
+                status = code  # the step loop's failures are outcomes of the one enumeration
                 break
             if code == dopri.OK and t_end >= duration:
                 break
@@ -247,14 +239,16 @@ def _member(p, y0, neuron_init, comp_signal, comp_arg, comp_sign, thr_on, thr_of
     gap = max(counters[1], (duration if status == OK else t) - counters[2])
     if status == OK and gap > stall_time:
         status = STALLED
-    info[0] = status
-    info[1] = t_fail
-    info[2] = carry[C_STEPS]
-    info[3] = carry[C_NFEV]
-    info[4] = counters[0]
-    info[5] = gap
-    info[6] = peak
-    info[7] = n_located
+    info[I_STATUS] = status
+    info[I_T_FAIL] = t_fail
+    info[I_STEPS] = carry[C_STEPS]
+    info[I_NFEV] = carry[C_NFEV]
+    info[I_EVENTS] = counters[0]
+    info[I_GAP] = gap
+    info[I_PEAK] = peak
+    info[I_LOCATED] = n_located
+    for i in range(n):
+        info[I_FINAL + i] = y[i]
 
 
 @njit(cache=True, nogil=True)
@@ -275,9 +269,12 @@ def run_batch(lo, hi, P, Y0, neuron_init, comp_signal, comp_arg, comp_sign, THR_
 
 @njit(cache=True, nogil=True)
 def _mechanics_jobs(lo, hi, states, t_out, load_kind, lp, attached, P, out):
-    """Derived quantities of jobs ``lo <= job < hi`` (job = member x samples + sample) into
-    ``out`` (members x samples x 8; columns of :func:`sample_mechanics`)."""
+    """:data:`LOOP_SAMPLE_COLUMNS` of jobs ``lo <= job < hi`` (job = member x samples + sample)
+    into ``out`` (members x samples x columns): the velocity and the load of the closed loop's
+    force balance (:func:`buccalmass.control.logic.mechanics`), then the open loop's derived
+    outputs of that state and velocity (:func:`buccalmass.dynamics.sample_row_into`)."""
     nt = states.shape[1]
+    n_derived = len(SAMPLE_COLUMNS)
     for job in range(lo, hi):
         b = job // nt
         i = job % nt
@@ -286,26 +283,15 @@ def _mechanics_jobs(lo, hi, states, t_out, load_kind, lp, attached, P, out):
             continue
         p = P[b]
         y = states[b, i]
-        v, f13, load, act = mechanics(t_out[i], y, load_kind, lp, attached[b, i] > 0.5, p)
-        a0 = p.activation_offset
-        res = axial_forces(y[S_X], v, active_fraction(y[2], a0), active_fraction(y[3], a0), y[4], protraction_weight(v, 0.0), p)
-        f_hinge = res[2]
-        if v == 0.0:
-            f_hinge = -(res[0] + res[1] + load)
-        out[b, i, 0] = v
-        out[b, i, 1] = f13
-        out[b, i, 2] = load
-        out[b, i, 3] = act
-        out[b, i, 4] = res[0]
-        out[b, i, 5] = f_hinge
-        out[b, i, 6] = res[4]
-        out[b, i, 7] = kinematics(y[S_X], p)[1]
+        v, _, load, _ = mechanics(t_out[i], y, load_kind, lp, attached[b, i] > 0.5, p)
+        sample_row_into(y, v, False, load, p, out[b, i])
+        out[b, i, n_derived] = load
 
 
-def sample_mechanics(states, t_out, load_kind, lp, attached, P) -> np.ndarray:
-    """Derived quantities at each sample of each member: columns v [m/s], f_I1I3 [N], load [N],
-    f_I1I3 active part [N], f_I2 [N], f_hinge [N] (in a stick zone the reaction that holds the
-    sphere), Y [m], r [m]."""
-    out = np.empty((states.shape[0], states.shape[1], 8))
+def sample_mechanics(states, t_out, load_kind, lp, attached, P) -> dict[str, np.ndarray]:
+    """Derived quantities at each sample of each member (members x samples each), by name:
+    :data:`LOOP_SAMPLE_COLUMNS` (units in :mod:`buccalmass.schema`; in a stick zone f_hinge_n
+    is the reaction that holds the sphere against the muscles and the load)."""
+    out = np.empty((states.shape[0], states.shape[1], len(LOOP_SAMPLE_COLUMNS)))
     run_ranges(_mechanics_jobs, states.shape[0] * states.shape[1], states, t_out, load_kind, lp, attached, P, out)
-    return out
+    return {name: out[:, :, k] for k, name in enumerate(LOOP_SAMPLE_COLUMNS)}

@@ -1,33 +1,47 @@
 """Closed-loop runs: the Python front end of the compiled kernel, and the run's Dataset.
 
-:func:`simulate_closed_loop` is the one call a user makes; every call of the compiled kernel
-is in :func:`_integrate_compiled` (one function, so that moving onto the unified solve
-pipeline of issue 9 - ``buccalmass.solve.simulate(controller, params, ...)`` - is a change
-in one place).
+A controller is one more kind of input of the one entry point,
+``buccalmass.solve.simulate(controller, params, form="quasi-static", duration=...)``: the
+input object runs itself (:meth:`buccalmass.control.spec.Controller.simulate` calls
+:func:`simulate_input` here), so :mod:`buccalmass.solve` never imports this package.
+:func:`simulate_closed_loop` is the same run with the closed loop's own options spelled out;
+every call of the compiled kernel is in :func:`_integrate_compiled`.  The Dataset is built from
+the one output schema (:func:`buccalmass.schema.build_dataset`) with the open loop's derived
+outputs (:func:`buccalmass.dynamics.sample_row_into`), summary (:func:`buccalmass.solve.sample_summary`)
+and outcomes (:mod:`buccalmass.status`).
 """
 
 from __future__ import annotations
 
 import math
-from typing import Literal, Mapping, Sequence
+from typing import TYPE_CHECKING, Literal, Mapping, Sequence
 
 import numpy as np
-import xarray as xr
 
-from ..dynamics import S_A_I1I3, S_A_I2, S_FM, S_X, initial_state
+from .. import status as outcome
+from ..dynamics import initial_state
 from ..errors import InputError, SolverError
-from ..params import Parameters, record_array
+from ..params import PARAMETER_NAMES, Parameters, record_array
+from ..schema import build_dataset
+from ..solvers import STATE_SCALE, DormandPrince, Tolerances
 from ..threads import run_ranges
-from .kernel import N_INFO, OK, STALLED, STATUS_MESSAGES, STATUS_NAMES, run_batch, sample_mechanics
+from .kernel import I_EVENTS, I_FINAL, I_GAP, I_LOCATED, I_NFEV, I_PEAK, I_STATUS, I_STEPS, I_T_FAIL, N_INFO, OK, STALLED, run_batch, sample_mechanics
 from .logic import N_LOOP_STATE, S_GRASP
 from .spec import CompiledController, Controller, Load, compile_controller, load_controller, load_load
 
-__all__ = ["simulate_closed_loop", "event_table", "replay_stimulus", "DEFAULT_RTOL", "LOOP_STATE_SCALE"]
+if TYPE_CHECKING:  # annotations only: xarray is imported where the Dataset is built
+    import xarray as xr
 
-#: Default relative tolerance [-] (the open-loop engine's default, :data:`buccalmass.engine.DEFAULT_RTOL`).
+__all__ = ["simulate_closed_loop", "simulate_input", "event_table", "replay_stimulus", "DEFAULT_RTOL", "DEFAULT_MAX_STEPS",
+           "LOOP_STATE_SCALE"]
+
+#: Default relative tolerance [-] (the compiled open-loop solver's, :class:`buccalmass.solvers.DormandPrince`).
 DEFAULT_RTOL = 1e-6
-#: Typical size of each closed-loop state (X 1 cm, V 1 cm/s, a 1, F_M 1 N, g 1): atol = rtol x scale.
-LOOP_STATE_SCALE = np.array([1e-2, 1e-2, 1.0, 1.0, 1.0, 1.0])
+#: Default step limit per member (a 30-s swallow takes a few thousand steps).
+DEFAULT_MAX_STEPS = 1_000_000
+#: Typical size of each closed-loop state: the open loop's :data:`buccalmass.solvers.STATE_SCALE`
+#: (X 1 cm, V 1 cm/s, a 1, F_M 1 N) and the grasp state g (1): atol = atol_scale x scale.
+LOOP_STATE_SCALE = np.append(STATE_SCALE, 1.0)
 
 
 def _as_controller(controller) -> Controller:
@@ -51,7 +65,7 @@ def initial_loop_state(p) -> np.ndarray:
     return np.append(initial_state(p), 0.0)
 
 
-def _integrate_compiled(cc: CompiledController, P: np.ndarray, duration: float, t_out: np.ndarray, rtol: float,
+def _integrate_compiled(cc: CompiledController, P: np.ndarray, duration: float, t_out: np.ndarray, rtol: float, atol: np.ndarray,
                         max_steps: int, max_events: int, summary_only: bool):
     """The one call of the compiled closed-loop kernel (:func:`buccalmass.control.kernel.run_batch`)."""
     n = P.shape[0]
@@ -65,10 +79,45 @@ def _integrate_compiled(cc: CompiledController, P: np.ndarray, duration: float, 
     run_ranges(
         run_batch, n, P, Y0, cc.neuron_init, cc.comp_signal, cc.comp_arg, cc.comp_sign, cc.thr_on, cc.thr_off, cc.terms, cc.term_owner,
         cc.input_times, cc.input_values, cc.motor, cc.load_kind, cc.load_params, cc.load_neuron, cc.grasp_tau, cc.stall_time,
-        float(duration), t_out, float(rtol), rtol * LOOP_STATE_SCALE, int(max_steps), bool(summary_only),
+        float(duration), t_out, float(rtol), np.ascontiguousarray(atol, dtype=float), int(max_steps), bool(summary_only),
         states, drive, ev_t, ev_n, ev_v, info,
     )
     return states, drive, ev_t, ev_n, ev_v, info
+
+
+def simulate_input(loop, params, *, form, solver, tolerances, save, duration, on_failure, progress, output) -> xr.Dataset:
+    """``buccalmass.solve.simulate(loop, params, ...)`` for a closed-loop input (a
+    :class:`~buccalmass.control.spec.Controller` or :class:`~buccalmass.control.spec.ClosedLoop`):
+    the same arguments, handed over the same way (tolerances with their ``atol_scale``, the
+    step limit of a :class:`~buccalmass.solvers.DormandPrince` solver, the output spacing)."""
+    from .spec import ClosedLoop
+
+    loop = loop if isinstance(loop, ClosedLoop) else ClosedLoop(loop)
+    if output != "dataset":
+        raise InputError("a closed-loop controller returns a Dataset (its event log has its own dimensions): pass output='dataset'")
+    if solver is not None and not isinstance(solver, DormandPrince):
+        raise InputError("a closed-loop controller runs on the compiled Dormand-Prince solver (events located on its dense output): "
+                         "pass no solver, or solver=DormandPrince(max_steps=...)")
+    if form != "quasi-static":
+        # the closed loop (compiled kernel and SciPy reference) integrates only the quasi-static form,
+        # whose force balance carries the load; the full form has no load term (docs/control.md)
+        raise InputError(f"form={form!r} with a controller: the closed loop integrates only the quasi-static form (where its load enters "
+                         "the force balance); pass form='quasi-static', or replay the run's motor output in the full form: "
+                         "simulate(buccalmass.control.replay_stimulus(run, controller), form='full', duration=...)")
+    if duration is None:
+        raise InputError("a closed-loop controller needs duration=SECONDS")
+    if tolerances is not None and not isinstance(tolerances, Tolerances):
+        raise InputError(f"tolerances must be a Tolerances, got {type(tolerances).__name__}")
+    tol = tolerances or DormandPrince.default_tolerances
+    ds = simulate_closed_loop(
+        loop.controller, params, duration, load=loop.load, thresholds=dict(loop.thresholds), rtol=tol.rtol,
+        atol_scale=tol.atol_scale_value, output_interval=save.dt, summary_only=save.summary_only, on_failure=on_failure,
+        max_steps=DEFAULT_MAX_STEPS if solver is None else solver.max_steps,
+    )
+    if progress is not None:  # one compiled call for the whole batch: done at once
+        n = ds.sizes.get("member", 1)
+        progress(n, n)
+    return ds
 
 
 def simulate_closed_loop(
@@ -79,9 +128,10 @@ def simulate_closed_loop(
     load: Load | str | None = None,
     thresholds: Mapping[str, Sequence[float] | float] | None = None,
     rtol: float = DEFAULT_RTOL,
+    atol_scale: float | None = None,
     output_interval: float = 1e-3,
     summary_only: bool = False,
-    max_steps: int = 1_000_000,
+    max_steps: int = DEFAULT_MAX_STEPS,
     max_events: int = 4096,
     on_failure: Literal["raise", "status"] = "status",
 ) -> xr.Dataset:
@@ -102,7 +152,10 @@ def simulate_closed_loop(
         Per-member comparator thresholds ``{name: value or values}`` [signal units]; with
         more than one value, the batch has one member per value.
     rtol : float
-        Relative tolerance [-]; atol = rtol x :data:`LOOP_STATE_SCALE`.
+        Relative tolerance [-].
+    atol_scale : float, optional
+        Absolute tolerances atol = atol_scale x :data:`LOOP_STATE_SCALE` (the meaning of
+        :class:`buccalmass.solvers.Tolerances`); default ``rtol``.
     output_interval : float
         Spacing of the output samples [s].
     summary_only : bool
@@ -115,10 +168,12 @@ def simulate_closed_loop(
     Returns
     -------
     xarray.Dataset
-        Dimension ``member`` when a batch (else none); ``time`` unless ``summary_only``;
-        ``event`` for the event log (``event_time_s`` [s], ``event_neuron``, ``event_value``,
-        padded with NaN / "" / -1); per member ``status`` (ok, stalled, chattering, ...),
-        ``message``, ``n_events``, ``steps``, ``rhs_evaluations``, ``peak_protraction_bml``.
+        The variables of the one output schema (:mod:`buccalmass.schema`: those of an open-loop
+        run, and :data:`~buccalmass.schema.LOOP_COURSES`, :data:`~buccalmass.schema.LOOP_SUMMARY`,
+        the event log :data:`~buccalmass.schema.EVENT_LOG`) and ``threshold_<comparator>``;
+        dimension ``member`` when a batch (else none); ``time`` unless ``summary_only``;
+        ``event`` for the event log (padded with NaN / "" / -1); per member ``status`` (ok,
+        stalled, chattering, ...: :mod:`buccalmass.status`) and ``message``.
     """
     ctl = _as_controller(controller)
     ld = _as_load(load)
@@ -127,6 +182,9 @@ def simulate_closed_loop(
     for name, value in (("duration", duration), ("rtol", rtol), ("output_interval", output_interval)):
         if isinstance(value, bool) or not isinstance(value, (int, float)) or not (math.isfinite(value) and value > 0):
             raise InputError(f"{name} must be a positive number, got {value!r}")
+    tol = Tolerances(rtol, atol_scale)  # the bounds every solver honours
+    if isinstance(max_steps, bool) or not isinstance(max_steps, (int, np.integer)) or max_steps < 1:
+        raise InputError(f"max_steps must be a positive integer, got {max_steps!r}")
     if duration / output_interval > 1e7:
         raise InputError(f"duration / output_interval = {duration / output_interval:.3g} samples: raise output_interval (at most 1e7)")
     if params is None:
@@ -147,87 +205,83 @@ def simulate_closed_loop(
     P = record_array([param_list[b if len(param_list) > 1 else 0] for b in range(n)])
     n_out = int(math.floor(duration / output_interval + 1e-9))
     t_out = np.append(np.arange(n_out + 1) * output_interval, duration) if n_out * output_interval < duration * (1 - 1e-12) else np.arange(n_out + 1) * output_interval
-    states, drive, ev_t, ev_n, ev_v, info = _integrate_compiled(cc, P, duration, t_out, rtol, max_steps, max_events, summary_only)
-    ds = _dataset(cc, P, param_list, t_out, states, drive, ev_t, ev_n, ev_v, info, duration, rtol, output_interval, summary_only)
-    failed = [b for b in range(n) if int(info[b, 0]) not in (OK, STALLED)]
+    atol = tol.atol_scale_value * LOOP_STATE_SCALE
+    states, drive, ev_t, ev_n, ev_v, info = _integrate_compiled(cc, P, duration, t_out, tol.rtol, atol, max_steps, max_events, summary_only)
+    codes = info[:, I_STATUS].astype(np.int64)
+    messages = [outcome.message(c, t=info[b, I_T_FAIL], max_steps=max_steps, gap=info[b, I_GAP]) for b, c in enumerate(codes)]
+    failed = [b for b in range(n) if int(codes[b]) in outcome.FAILURES]
     if failed and on_failure == "raise":
         b = failed[0]
-        msg = str(ds["message"].values if not batch else ds["message"].values[b])
-        raise SolverError(f"closed loop ({ctl.name}){'' if not batch else f', member {b} of {n}'}: {msg}")
-    if not batch:
-        ds = ds.isel(member=0, drop=True)
-    return ds
+        raise SolverError(f"closed loop ({ctl.name}){'' if not batch else f', member {b} of {n}'}: {messages[b]}")
+    return _dataset(cc, P, param_list, t_out, states, drive, ev_t, ev_n, ev_v, info, codes, messages, duration, tol, output_interval,
+                    summary_only, max_steps, single=not batch)
 
 
-def _dataset(cc, P, param_list, t_out, states, drive, ev_t, ev_n, ev_v, info, duration, rtol, dt, summary_only) -> xr.Dataset:
+def _dataset(cc, P, param_list, t_out, states, drive, ev_t, ev_n, ev_v, info, codes, messages, duration, tol, dt, summary_only,
+             max_steps, single) -> xr.Dataset:
+    """The run's Dataset, from the one output schema (:func:`buccalmass.schema.build_dataset`)."""
+    from ..solve import FAILED_NAN, final_state_summary, sample_summary, state_courses
+
     n = P.shape[0]
-    status = info[:, 0].astype(np.int64)
-    messages = np.array([STATUS_MESSAGES[s].format(t=info[b, 1], gap=info[b, 5]) for b, s in enumerate(status)], dtype=object)
-    n_ev = info[:, 4].astype(np.int64)
+    failed = np.array([int(c) in outcome.FAILURES for c in codes])
+    n_ev = info[:, I_EVENTS].astype(np.int64)
     m = max(1, int(n_ev.max()) if n else 1)
     names = np.array(cc.neuron_names + ("",), dtype=object)
-    ev_names = names[np.where(ev_n[:, :m] >= 0, ev_n[:, :m], len(cc.neuron_names))]
-    ds = xr.Dataset(coords={"member": ("member", np.arange(n), {"long_name": "batch member"}), "neuron": ("neuron", np.array(cc.neuron_names, dtype=object))})
-    variables = {
-        "status": ("member", np.array(STATUS_NAMES, dtype=object)[status], {"long_name": "outcome: ok, stalled, chattering or a solver failure"}),
-        "message": ("member", messages, {"long_name": "readable reason of the outcome"}),
-        "steps": ("member", info[:, 2].astype(np.int64), {"units": "1", "long_name": "integration steps (accepted and rejected)"}),
-        "rhs_evaluations": ("member", info[:, 3].astype(np.int64), {"units": "1", "long_name": "right-hand-side evaluations"}),
-        "n_events": ("member", n_ev, {"units": "1", "long_name": "neuron changes in the event log"}),
-        "located_events": ("member", info[:, 7].astype(np.int64), {"units": "1", "long_name": "state events located on the dense output"}),
-        "longest_quiet_s": ("member", info[:, 5], {"units": "s", "long_name": "longest time without a neuron change"}),
-        "peak_protraction_bml": ("member", info[:, 6], {"units": "BML", "long_name": "largest displacement from rest over the output samples"}),
-        "event_time_s": (("member", "event"), ev_t[:, :m], {"units": "s", "long_name": "time of a neuron change (located to 1e-10 s)"}),
-        "event_neuron": (("member", "event"), ev_names, {"long_name": "neuron that changed"}),
-        "event_value": (("member", "event"), ev_v[:, :m].astype(np.int8), {"units": "1", "long_name": "its new value (0/1)"}),
+    events = {
+        "event_time_s": ev_t[:, :m],
+        "event_neuron": names[np.where(ev_n[:, :m] >= 0, ev_n[:, :m], len(cc.neuron_names))],
+        "event_value": ev_v[:, :m],
     }
-    for j, c in enumerate(cc.controller.comparators):
-        variables[f"threshold_{c.name}"] = ("member", cc.thr_on[:, j].copy(), {"units": _unit(c.signal), "long_name": f"threshold of comparator {c.name} ({c.signal} {c.direction})"})
+    courses = {}
     if not summary_only:
-        bml = P["buccal_mass_length"][:, None]
-        rest = P["rest_position"][:, None]
-        a0 = P["activation_offset"][:, None]
-        mech = sample_mechanics(states, t_out, cc.load_kind, cc.load_params, np.ascontiguousarray(drive[:, :, 2]), P)
-        x = states[:, :, S_X]
-        act = lambda a: np.where(np.isnan(a), np.nan, np.maximum(a - a0, 0.0))  # eq 6c: Act = max(a - a_0, 0)
-        data = {
-            "x_m": (x, "m", "sphere centre relative to the I1/I3 ring plane, anterior positive"),
-            "x_bml": ((x - rest) / bml, "BML", "displacement from rest in buccal-mass lengths, anterior positive"),
-            "v_m_s": (mech[:, :, 0], "m/s", "sphere velocity, anterior positive"),
-            "act_i2": (act(states[:, :, S_A_I2]), "1", "I2 activation Act (eq 6c)"),
-            "act_i1i3": (act(states[:, :, S_A_I1I3]), "1", "I1/I3 activation Act (eq 6c)"),
-            "y_m": (mech[:, :, 6], "m", "I1/I3 torus major radius"),
-            "r_m": (mech[:, :, 7], "m", "I1/I3 torus tube radius"),
-            "f_i2_n": (mech[:, :, 4], "N", "axial force of I2 on the sphere (direct, eq 11a, and through the ring, eq 11b)"),
-            "f_hinge_n": (mech[:, :, 5], "N", "axial force of the hinge on the sphere (in a stick zone the reaction)"),
-            "f_i1i3_n": (mech[:, :, 1], "N", "axial force of I1/I3 on the sphere (eq 11b)"),
-            "f_i1i3_active_n": (mech[:, :, 3], "N", "active part of I1/I3's axial force (Act LT FV; without the passive tension)"),
-            "load_n": (mech[:, :, 2], "N", "force of the external load on the odontophore, anterior positive"),
-            "grasp": (states[:, :, S_GRASP], "1", "grasp state g"),
-            "maxwell_force_n": (states[:, :, S_FM], "N", "force in the hinge's Maxwell element"),
-            "i2_hz": (drive[:, :, 0], "Hz", "I2 stimulation frequency from the controller"),
-            "i1i3_hz": (drive[:, :, 1], "Hz", "I1/I3 stimulation frequency from the controller"),
-            "seaweed_attached": (drive[:, :, 2], "1", "seaweed held in the tether (1) or broken (0)"),
-        }
-        ds = ds.assign_coords(time=("time", t_out, {"units": "s", "long_name": "time"}))
-        for k, (v, unit, desc) in data.items():
-            variables[k] = (("member", "time"), np.ascontiguousarray(v, dtype=float), {"units": unit, "long_name": desc})
-    ds = ds.assign(variables)
-    ds.attrs.update(
+        derived = sample_mechanics(states, t_out, cc.load_kind, cc.load_params, np.ascontiguousarray(drive[:, :, 2]), P)
+        courses = state_courses(states, derived, P, drive[:, :, 0], drive[:, :, 1])
+        courses["grasp"] = states[:, :, S_GRASP]
+        courses["seaweed_attached"] = drive[:, :, 2]
+    quad = {"peak_protraction_bml": info[:, I_PEAK].copy()}
+    summary = sample_summary(t_out if courses else None, courses or None, P, n, quad)
+    summary.update(final_state_summary(info[:, I_FINAL:I_FINAL + N_LOOP_STATE], P))
+    for name in FAILED_NAN:
+        summary[name][failed] = np.nan
+    from ..summary import i1i3_protracts
+
+    summary["i1i3_protracts"] = np.array([i1i3_protracts(x) and not f for x, f in zip(summary["i1i3_protraction_impulse_ns"], failed)])
+    for name in ("integration_error_bml", "form_difference_bml", "form_difference_time_s"):
+        summary[name] = np.full(n, np.nan)  # the self-checks of the full form: not run on the quasi-static closed loop
+    summary.update(
+        status=np.array([outcome.name(c) for c in codes], dtype=object), message=np.array(messages, dtype=object),
+        steps=info[:, I_STEPS].astype(np.int64), rhs_evaluations=info[:, I_NFEV].astype(np.int64),
+        n_events=n_ev, located_events=info[:, I_LOCATED].astype(np.int64), longest_quiet_s=info[:, I_GAP].copy(),
+    )
+    if courses and failed.any():
+        for v in courses.values():
+            v[failed] = np.nan
+    member_variables = {
+        f"threshold_{c.name}": (cc.thr_on[:, j].copy(), {"units": _unit(c.signal), "long_name": f"threshold of comparator {c.name} ({c.signal} {c.direction})"})
+        for j, c in enumerate(cc.controller.comparators)
+    }
+    if len(param_list) > 1:
+        flat = np.stack([q.values for q in param_list])
+        for k in np.flatnonzero(np.any(flat != flat[:1], axis=0)):
+            member_variables[f"param_{PARAMETER_NAMES[k]}"] = (flat[:, k].copy(), {"long_name": f"parameter {PARAMETER_NAMES[k]}"})
+    attrs = dict(
         controller=cc.controller.name,
         load=cc.load.name if cc.load is not None else "none",
         form="quasi-static",
-        engine="numba Dormand-Prince 5(4), dense output, state events located on it (buccalmass.control.kernel)",
-        rtol=rtol,
-        output_interval_s=dt,
-        duration_s=duration,
+        solver="numba Dormand-Prince 5(4), dense output, state events located on it (buccalmass.control.kernel)",
+        rtol=float(tol.rtol),
+        atol_scale=float(tol.atol_scale_value),
+        max_steps=int(max_steps),
+        dt_s=float(dt),
+        duration_s=float(duration),
         summary_only=int(bool(summary_only)),
         event_time_tolerance_s=1e-10,
         parameters=param_list[0].label,
         buccal_mass_length_m=float(P["buccal_mass_length"][0]),
         rest_position_m=float(P["rest_position"][0]),
     )
-    return ds
+    return build_dataset(None if summary_only else t_out, courses, summary, single=single, member_variables=member_variables,
+                         attrs=attrs, events=events, coords={"neuron": ("neuron", np.array(cc.neuron_names, dtype=object))})
 
 
 def _unit(signal: str) -> str:

@@ -165,6 +165,14 @@ class Controller:
             self.stall_time_s, self.grasp_time_constant_s, self.description, self.source,
         )
 
+    def simulate_input(self, params, **options):
+        """Run this closed-loop input for :func:`buccalmass.solve.simulate` (which calls it with
+        its own arguments: ``form``, ``solver``, ``tolerances``, ``save``, ``duration``,
+        ``on_failure``, ``progress``, ``output``): :func:`buccalmass.control.run.simulate_input`."""
+        from .run import simulate_input
+
+        return simulate_input(self, params, **options)
+
 
 @dataclass(frozen=True)
 class Load:
@@ -215,6 +223,14 @@ class ClosedLoop:
         if self.load is not None and not isinstance(self.load, Load):
             raise InputError(f"ClosedLoop: load must be a Load or None, got {type(self.load).__name__}")
         self.controller.thresholds(**dict(self.thresholds))
+
+    def simulate_input(self, params, **options):
+        """Run this closed-loop input for :func:`buccalmass.solve.simulate` (which calls it with
+        its own arguments: ``form``, ``solver``, ``tolerances``, ``save``, ``duration``,
+        ``on_failure``, ``progress``, ``output``): :func:`buccalmass.control.run.simulate_input`."""
+        from .run import simulate_input
+
+        return simulate_input(self, params, **options)
 
 
 # --------------------------------------------------------------------------- validation

@@ -29,6 +29,8 @@ import math
 
 import numpy as np
 
+from . import status as outcome
+
 __all__ = [
     "check_members",
     "first_difference",
@@ -82,16 +84,16 @@ def _check_one(b, time, courses, p, integration_error):
     for name, values in courses.items():
         bad = np.flatnonzero(~np.isfinite(values[b]))
         if bad.size:
-            return "not_finite", f"{name} is not finite at t = {time[bad[0]]:.6g} s"
-    x, y, r = courses["x_m"][b], courses["y_m"][b], courses["r_m"][b]
-    R, V = p.sphere_radius, p.ring_volume
-    contact = np.max(np.abs(x**2 + y**2 - (R + r) ** 2)) / R**2  # [1] eq 1
-    volume = np.max(np.abs(2 * math.pi**2 * r**2 * y - V)) / V  # [1] eq 2
-    if contact > CONSTRAINT_LIMIT or volume > CONSTRAINT_LIMIT:
-        return "constraint_violated", f"constraint violated: contact {contact:.2g}, volume {volume:.2g} (relative)"
+            return outcome.name(outcome.NOT_FINITE), f"{name} is not finite at t = {time[bad[0]]:.6g} s"
+    if "y_m" in courses and "r_m" in courses:  # a caller that asked for fewer time courses has no ring to check
+        x, y, r = courses["x_m"][b], courses["y_m"][b], courses["r_m"][b]
+        R, V = p.sphere_radius, p.ring_volume
+        contact = np.max(np.abs(x**2 + y**2 - (R + r) ** 2)) / R**2  # [1] eq 1
+        volume = np.max(np.abs(2 * math.pi**2 * r**2 * y - V)) / V  # [1] eq 2
+        if contact > CONSTRAINT_LIMIT or volume > CONSTRAINT_LIMIT:
+            return outcome.name(outcome.CONSTRAINT_VIOLATED), outcome.message(
+                outcome.CONSTRAINT_VIOLATED, detail=f"contact {contact:.2g}, volume {volume:.2g} (relative)")
     if integration_error is not None and not (integration_error[b] <= INTEGRATION_ERROR_LIMIT_BML):
-        return "integration_error", (
-            f"integration error {integration_error[b]:.3g} BML (against a run at {CHECK_FACTOR:g}x tighter tolerance) "
-            f"exceeds {INTEGRATION_ERROR_LIMIT_BML:g} BML; tighten the tolerance (--rtol)"
-        )
+        return outcome.name(outcome.INTEGRATION_ERROR), outcome.message(outcome.INTEGRATION_ERROR, detail=(
+            f"{integration_error[b]:.3g} BML (against a run at {CHECK_FACTOR:g}x tighter tolerance) exceeds {INTEGRATION_ERROR_LIMIT_BML:g} BML"))
     return None

@@ -145,28 +145,32 @@ def simulate(
         stim, _ = recording_to_stimulus(rec, emg, eng)
     if duration is not None and not (math.isfinite(duration) and duration > 0):
         raise InputError(f"--duration must be a positive number of seconds, got {duration!r}")
+    form = "quasi-static" if quasi_static else "full"
     with _compile_notice(), progress_bar("simulating") as progress:
-        ds = run_simulation(stim, params, form="quasi-static" if quasi_static else "full", tolerances=tolerances,
-                            save=save, duration=duration, progress=progress)
+        # a CSV is written from the run's arrays: no xarray (nor pandas) imported for it
+        ds = run_simulation(stim, params, form=form, tolerances=tolerances, save=save, duration=duration, progress=progress,
+                            output="arrays" if out.suffix.lower() == ".csv" else "dataset")
     from .provenance import provenance
 
     write_run(ds, out, provenance(params))
-    typer.echo(_run_line(out, ds))
+    typer.echo(_run_line(out, ds, form))
 
 
-def _run_line(out: Path, ds) -> str:
-    """The summary line of ``simulate``, with a warning where the two forms part (issue 8)."""
+def _run_line(out: Path, ds, form: str | None = None) -> str:
+    """The summary line of ``simulate``, with a warning where the two forms part (issue 8);
+    ``ds`` the run's Dataset or its arrays (``simulate(..., output="arrays")``)."""
     from .checks import FORM_DIFFERENCE_NOTICE_BML
 
+    value = lambda name: float(ds[name].item() if hasattr(ds[name], "item") else ds[name])
     line = (
-        f"{out}: {ds.sizes['time']} samples, {ds.attrs['form']} form, "
-        f"peak protraction {float(ds.peak_protraction_bml):.4f} BML at {float(ds.peak_time_s):.3f} s"
+        f"{out}: {ds['time'].size} samples, {form or ds.attrs['form']} form, "
+        f"peak protraction {value('peak_protraction_bml'):.4f} BML at {value('peak_time_s'):.3f} s"
     )
-    diff = float(ds.form_difference_bml)
+    diff = value("form_difference_bml")
     if diff > FORM_DIFFERENCE_NOTICE_BML:
         line += (
             f"; warning: the quasi-static form differs by up to {diff:.3g} BML (more than {FORM_DIFFERENCE_NOTICE_BML:g} "
-            f"from t = {float(ds.form_difference_time_s):.3f} s; both integrated accurately: the forms part, e.g. near the unstable equilibrium)"
+            f"from t = {value('form_difference_time_s'):.3f} s; both integrated accurately: the forms part, e.g. near the unstable equilibrium)"
         )
     return line
 

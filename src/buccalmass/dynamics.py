@@ -46,6 +46,7 @@ __all__ = [
     "S_FM",
     "N_STATE",
     "initial_state",
+    "initial_states",
     "activation_inputs",
     "net_force",
     "quasi_static_velocity",
@@ -86,6 +87,15 @@ def activation_inputs(f_i2: float, f_i1i3: float, p) -> tuple[float, float]:
     u2 = activation_input(f_i2, a, p.i2_activation_b, c, umin, 0.0)
     u13 = activation_input(f_i1i3, a, p.i1i3_activation_b, c, umin, p.i1i3_threshold_frequency)
     return u2, u13
+
+
+def initial_states(P) -> np.ndarray:
+    """:func:`initial_state` of every record of the parameter array ``P`` (members x N_STATE), as arrays."""
+    y = np.zeros((len(P), N_STATE))
+    y[:, S_X] = P["rest_position"]
+    y[:, S_A_I2] = -P["activation_offset"]
+    y[:, S_A_I1I3] = P["i1i3_activation_floor"]
+    return y
 
 
 def holding_inputs(act_i2: float, act_i1i3: float, p: np.record) -> tuple[float, float]:

@@ -385,9 +385,10 @@ def _engine_positions(stimuli: list[Stimulus], params: list[Parameters], duratio
     """
     from .solve import SaveAt, Tolerances, simulate
 
-    ds = simulate(list(stimuli), list(params), form="quasi-static", tolerances=Tolerances(rtol=rtol), save=SaveAt(dt=dt),
-                  duration=duration, on_failure="status")
-    return ds["time"].values, ds["x_m"].transpose("member", "time").values, ds["status"].values == "ok"
+    # only x is read: no other time course is built, and no Dataset (output="arrays", member first)
+    out = simulate(list(stimuli), list(params), form="quasi-static", tolerances=Tolerances(rtol=rtol), save=SaveAt(dt=dt, courses=("x_m",)),
+                   duration=duration, on_failure="status", output="arrays")
+    return out["time"], out["x_m"], out["status"] == "ok"
 
 
 def model_positions(problem: FitProblem, thetas) -> tuple[np.ndarray, np.ndarray]:

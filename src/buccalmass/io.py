@@ -256,9 +256,35 @@ def atomic_write_text(path: str | Path, text: str) -> None:
 
 
 def _csv_columns() -> tuple[str, ...]:
-    from .schema import TIME_COURSES
+    from .schema import LOOP_COURSES, TIME_COURSES
 
-    return ("time_s",) + tuple(v.name for v in TIME_COURSES)
+    return ("time_s",) + tuple(v.name for v in TIME_COURSES + LOOP_COURSES)
+
+
+def _csv_text(columns: dict) -> str:
+    """CSV text of equal-length float columns ``{name: array}`` at full double precision."""
+    # repr() is the shortest text that reads back to the same double (full precision),
+    # and joining it is several times faster than DataFrame.to_csv with a float format
+    import numpy as np
+
+    table = np.column_stack([np.asarray(v, dtype=float) for v in columns.values()])
+    rows = (",".join(map(repr, row)) for row in table.tolist())
+    return ",".join(columns) + "\n" + "\n".join(rows) + "\n"
+
+
+def arrays_to_columns(arrays: dict) -> dict:
+    """The CSV columns of a single run given as :func:`buccalmass.solve.simulate`'s
+    ``output="arrays"`` (member first, one member): ``time_s`` and the schema's time courses in
+    its order (no xarray, no pandas)."""
+    columns = {"time_s": arrays["time"]}
+    n_t = len(arrays["time"])
+    for name in _csv_columns()[1:]:
+        if name in arrays:
+            value = arrays[name]
+            if value.ndim != 2 or value.shape != (1, n_t):
+                raise ValueError(f"write_run: {name} is not one member's time course (shape {value.shape})")
+            columns[name] = value[0]
+    return columns
 
 
 def run_to_frame(ds):
@@ -281,6 +307,8 @@ def write_run(ds, path: str | Path, provenance: dict | None = None) -> None:
     """Write a run as CSV (``.csv``: plain CSV at full double precision, units in
     the column names' suffixes) or NetCDF (``.nc``, units in attributes).  Atomic.
 
+    ``ds`` is a single run's Dataset, or for CSV also its arrays (``simulate(...,
+    output="arrays")``: a CSV is then written without importing xarray or pandas).
     ``provenance`` (:func:`buccalmass.provenance.provenance`) goes into the NetCDF
     attributes, or beside a CSV as ``<file>.provenance.json``; both files or neither.
     """
@@ -289,14 +317,16 @@ def write_run(ds, path: str | Path, provenance: dict | None = None) -> None:
     if suffix == ".csv":
         from .provenance import atomic_path_with_sidecar
 
-        frame = run_to_frame(ds)
-        # repr() is the shortest text that reads back to the same double (full precision),
-        # and joining it is several times faster than DataFrame.to_csv with a float format
-        rows = (",".join(map(repr, row)) for row in frame.to_numpy(dtype=float).tolist())
-        text = ",".join(frame.columns) + "\n" + "\n".join(rows) + "\n"
+        if isinstance(ds, dict):
+            text = _csv_text(arrays_to_columns(ds))
+        else:
+            frame = run_to_frame(ds)
+            text = _csv_text({name: frame[name].to_numpy() for name in frame.columns})
         with atomic_path_with_sidecar(path, provenance) as tmp:  # both written before either is renamed
             tmp.write_text(text, encoding="utf-8")
     elif suffix in (".nc", ".netcdf"):
+        if isinstance(ds, dict):
+            raise InputError(f"{path}: a NetCDF file is written from the run's Dataset (simulate(..., output='dataset'))")
         out = ds.copy()
         out.attrs = {k: (v if isinstance(v, (str, int, float)) else str(v)) for k, v in ds.attrs.items()}
         if provenance is not None:

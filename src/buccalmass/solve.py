@@ -37,7 +37,7 @@ import numpy as np
 from numba import njit
 
 from . import checks
-from .dynamics import S_A_I1I3, S_A_I2, S_FM, S_X, SAMPLE_COLUMNS, initial_state, sample_outputs_into
+from .dynamics import S_A_I1I3, S_A_I2, S_FM, S_X, SAMPLE_COLUMNS, initial_states, sample_outputs_into
 from .errors import InputError, SolverError
 from .params import PARAMETER_NAMES, Parameters, record_array
 from .schema import build_arrays, build_dataset
@@ -57,15 +57,34 @@ Form = Literal["full", "quasi-static"]
 
 @dataclass(frozen=True)
 class SaveAt:
-    """What to return: time courses every ``dt`` [s], or only the summary per member."""
+    """What to return: time courses every ``dt`` [s], or only the summary per member.
+
+    ``courses``: the names of the time courses to build (of :data:`buccalmass.schema.TIME_COURSES`),
+    default all; outputs a caller does not ask for are not built (a fit reads only ``x_m``).  With
+    a subset, the summary comes from the solver's own quadratures where it integrates them (the
+    compiled solver; the same quantities on its steps instead of the samples, within the
+    integration tolerance), and the derived outputs are computed only if a requested course or a
+    solver without quadratures needs them.
+    """
 
     dt: float = 1e-3
     summary_only: bool = False
+    courses: tuple[str, ...] | None = None
 
     def __post_init__(self) -> None:
         dt = self.dt
         if isinstance(dt, bool) or not (isinstance(dt, (int, float, np.floating)) and math.isfinite(dt) and dt > 0):
             raise InputError(f"dt (output sample spacing) must be a positive number of seconds, got {dt!r}")
+        if self.courses is not None:
+            from .schema import TIME_COURSES
+
+            known = [v.name for v in TIME_COURSES]
+            if isinstance(self.courses, str) or not all(isinstance(c, str) for c in self.courses):
+                raise InputError(f"courses must be a sequence of time-course names, got {self.courses!r}")
+            unknown = [c for c in self.courses if c not in known]
+            if unknown:
+                raise InputError(f"courses: {', '.join(map(repr, unknown))} not time courses of the schema (have {', '.join(known)})")
+            object.__setattr__(self, "courses", tuple(self.courses))
 
 
 def simulate(
@@ -147,7 +166,7 @@ def simulate(
         raise InputError(f"solver {getattr(solver, 'name', solver)!r} does not integrate the {form} form")
     problem = _problem(stimuli, param_list, form, solver, tolerances, save, duration, progress)
     raw = solver.solve(problem)
-    time, courses, summary = _assemble(raw, problem, solver, stimuli)
+    time, courses, summary = _assemble(raw, problem, solver, stimuli, save.courses)
     failed = np.flatnonzero(summary["status"] != "ok")
     if failed.size and on_failure == "raise":
         k = int(failed[0])
@@ -188,7 +207,7 @@ def _problem(stimuli, param_list, form, solver, tolerances, save, duration, prog
         raise InputError(f"tolerances must be a Tolerances, got {type(tolerances).__name__}")
     duration = run_duration(stimuli, duration, save.dt)
     P = record_array(param_list)
-    y0 = np.stack([initial_state(q.record) for q in param_list])
+    y0 = initial_states(P)
     if n_p == 1 and n > 1:
         P = np.repeat(P, n).view(np.recarray)
         y0 = np.repeat(y0, n, axis=0)
@@ -239,15 +258,19 @@ def _derived(states, P, full: bool, n_chunks: int) -> np.ndarray:
     return out
 
 
-def _time_courses(raw: RawSolution, problem: Problem, stimuli) -> dict:
-    """Time courses of the schema (members x times) from the raw states."""
+def _time_courses(raw: RawSolution, problem: Problem, stimuli, derive: bool = True) -> dict:
+    """Time courses of the schema (members x times) from the raw states; without the derived
+    outputs (:data:`~buccalmass.dynamics.SAMPLE_COLUMNS`) unless ``derive``."""
     states, P, t = raw.states, problem.P, problem.time
-    n_chunks = max(1, min(64, t.size // 512)) if problem.n < 4 else 1
-    derived = _derived(states, P, problem.form == "full", n_chunks)
+    derived = {}
+    if derive:
+        n_chunks = max(1, min(64, t.size // 512)) if problem.n < 4 else 1
+        table = _derived(states, P, problem.form == "full", n_chunks)
+        derived = {name: table[:, :, i] for i, name in enumerate(SAMPLE_COLUMNS)}
     freqs = [s.frequencies_at(t) for s in stimuli]
     shape = states.shape[:2]
-    return state_courses(states, {name: derived[:, :, i] for i, name in enumerate(SAMPLE_COLUMNS)}, P,
-                         np.broadcast_to(np.stack([f[0] for f in freqs]), shape), np.broadcast_to(np.stack([f[1] for f in freqs]), shape))
+    return state_courses(states, derived, P, np.broadcast_to(np.stack([f[0] for f in freqs]), shape),
+                         np.broadcast_to(np.stack([f[1] for f in freqs]), shape))
 
 
 def state_courses(states: np.ndarray, derived: dict, P, i2_hz: np.ndarray, i1i3_hz: np.ndarray) -> dict:
@@ -343,11 +366,24 @@ def _self_checks(raw: RawSolution, problem: Problem, solver, courses) -> dict:
     return out
 
 
-def _assemble(raw: RawSolution, problem: Problem, solver, stimuli) -> tuple[np.ndarray | None, dict, dict]:
+#: What the summary needs from the samples when the solver integrates no quadratures.
+_SUMMARY_COURSES = ("x_bml", "f_i1i3_n", "a_i1i3", "f_i1i3_active_n")
+
+
+def _assemble(raw: RawSolution, problem: Problem, solver, stimuli, wanted=None) -> tuple[np.ndarray | None, dict, dict]:
     """(output times [s] or None if summary-only, time courses, summary) of the schema, with the
-    self-checks run and every failed member's results NaN."""
-    courses = _time_courses(raw, problem, stimuli) if raw.states is not None else None
-    summary = _summary(raw, problem, courses)
+    self-checks run and every failed member's results NaN; ``wanted`` the time courses to
+    return (None: all), only what they and the summary need is built."""
+    quadratures = "i1i3_active_impulse_ns" in raw.quadratures and "i1i3_protraction_impulse_ns" in raw.quadratures
+    needs = None if wanted is None else set(wanted) | (set() if quadratures else set(_SUMMARY_COURSES))
+    if problem.form == "full" and needs is not None:
+        needs |= {"x_m"}
+    courses = None
+    if raw.states is not None:
+        courses = _time_courses(raw, problem, stimuli, derive=needs is None or bool(needs & set(SAMPLE_COLUMNS)))
+        if needs is not None:
+            courses = {k: v for k, v in courses.items() if k in needs}
+    summary = _summary(raw, problem, courses if wanted is None or not quadratures else None)
     extra = _self_checks(raw, problem, solver, courses)
     status, message = raw.status.copy(), raw.message.copy()
     failed = checks.check_members(status, message, problem.time, courses, problem.P, extra["integration_error_bml"]
@@ -362,6 +398,8 @@ def _assemble(raw: RawSolution, problem: Problem, solver, stimuli) -> tuple[np.n
             v[failed] = np.nan
     if problem.summary_only or courses is None:
         return None, {}, summary
+    if wanted is not None:
+        courses = {k: v for k, v in courses.items() if k in wanted}
     return problem.time, courses, summary
 
 

@@ -16,16 +16,17 @@ from __future__ import annotations
 import math
 
 __all__ = ["OK", "MAX_STEPS", "NOT_FINITE", "STEP_TOO_SMALL", "CHATTERING", "MAX_EVENTS", "STALLED", "SOLVER_FAILED",
-           "NAMES", "FAILURES", "name", "message"]
+           "CONSTRAINT_VIOLATED", "INTEGRATION_ERROR", "NAMES", "FAILURES", "name", "message"]
 
-OK, MAX_STEPS, NOT_FINITE, STEP_TOO_SMALL, CHATTERING, MAX_EVENTS, STALLED, SOLVER_FAILED = range(8)
+OK, MAX_STEPS, NOT_FINITE, STEP_TOO_SMALL, CHATTERING, MAX_EVENTS, STALLED, SOLVER_FAILED, CONSTRAINT_VIOLATED, INTEGRATION_ERROR = range(10)
 
 #: ``status`` of each code (index = code).
-NAMES = ("ok", "max_steps", "not_finite", "step_too_small", "chattering", "max_events", "stalled", "solver_failed")
+NAMES = ("ok", "max_steps", "not_finite", "step_too_small", "chattering", "max_events", "stalled", "solver_failed",
+         "constraint_violated", "integration_error")
 
 #: Codes whose members carry no results (NaN): everything but ``ok`` and ``stalled`` (a
 #: closed loop that stopped switching ran to its end; the outcome says it is stuck).
-FAILURES = frozenset({MAX_STEPS, NOT_FINITE, STEP_TOO_SMALL, CHATTERING, MAX_EVENTS, SOLVER_FAILED})
+FAILURES = frozenset(set(range(len(NAMES))) - {OK, STALLED})
 
 _MESSAGES = (
     "integration succeeded",
@@ -37,6 +38,8 @@ _MESSAGES = (
     "event log full at t = {t:.6g} s: raise max_events (buccalmass.control.simulate_closed_loop(..., max_events=...))",
     "stalled: no neuron changed for {gap:.6g} s (longer than stall_time_s); stuck in a stick zone or at an equilibrium?",
     "{detail}",
+    "constraint violated: {detail}",
+    "integration error {detail}; tighten the tolerance (--rtol, or Tolerances(rtol=...))",
 )
 
 

@@ -19,7 +19,63 @@ import sys
 from pathlib import Path
 from typing import Iterable
 
-__all__ = ["cache_is_cold", "COMPILED_MODULES", "COLD_FRACTION"]
+__all__ = ["cache_is_cold", "engine_closure", "COMPILED_MODULES", "COLD_FRACTION"]
+
+
+def engine_closure(root: str | Path | None = None) -> tuple[str, ...]:
+    """The files of the package folder ``root`` (default this package) the compiled engine is
+    built from, found from the source: the modules whose text has ``@njit`` functions and, transitively,
+    every package module they import at module level (not those imported inside a function or
+    under ``if TYPE_CHECKING``: compiled code sees only module-level names), and the package's
+    ``__init__.py``.  Paths relative to ``root``, sorted; what :data:`buccalmass.ENGINE_MODULES` lists."""
+    import ast
+
+    root = Path(root or Path(__file__).resolve().parent)
+    files = {p.relative_to(root).as_posix(): p for p in root.rglob("*.py") if "__pycache__" not in p.parts}
+
+    def module_file(parts: list[str]) -> str | None:
+        for candidate in ("/".join(parts) + ".py", "/".join(parts + ["__init__"]) + ".py"):
+            if candidate in files:
+                return candidate
+        return None
+
+    def imported(rel: str) -> set[str]:
+        here = rel.split("/")[:-1]  # the package of a module, or of an __init__ itself
+        out = set()
+        statements = list(ast.parse(files[rel].read_text(encoding="utf-8")).body)
+        while statements:
+            node = statements.pop()
+            if isinstance(node, ast.If) and "TYPE_CHECKING" not in ast.unparse(node.test):
+                statements += node.body + node.orelse
+            elif isinstance(node, ast.Try):
+                statements += node.body
+            elif isinstance(node, ast.ImportFrom):
+                if node.level:
+                    base = here[: len(here) - (node.level - 1)] + (node.module.split(".") if node.module else [])
+                elif (node.module or "").startswith("buccalmass"):
+                    base = node.module.split(".")[1:]
+                else:
+                    continue
+                for alias in node.names:
+                    target = module_file(base + [alias.name]) or module_file(base)
+                    if target:
+                        out.add(target)
+            elif isinstance(node, ast.Import):
+                for alias in node.names:
+                    if alias.name.startswith("buccalmass."):
+                        target = module_file(alias.name.split(".")[1:])
+                        if target:
+                            out.add(target)
+        return out
+
+    todo = [rel for rel, p in files.items() if "@njit" in p.read_text(encoding="utf-8") and rel != "compiled.py"]
+    seen = {"__init__.py"}
+    while todo:
+        rel = todo.pop()
+        if rel not in seen:
+            seen.add(rel)
+            todo += sorted(imported(rel))
+    return tuple(sorted(seen))
 
 #: Modules holding ``@njit(cache=True)`` functions of the model (others are found once imported).
 COMPILED_MODULES = (

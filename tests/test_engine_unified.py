@@ -3,6 +3,7 @@ status enumeration, provenance on every output, and the compiled right-hand side
 computed once with the same numbers bit for bit."""
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -160,3 +161,41 @@ def test_geometry_once_gives_the_same_rates_bit_for_bit():
         _rates_once(y, u[0], u[1], p, a)
         _rates_two_geometries(y, u[0], u[1], p, b)
         assert np.array_equal(a, b, equal_nan=True)
+
+
+def test_only_the_time_courses_asked_for_are_built():
+    from buccalmass.errors import InputError
+    from buccalmass.stimulus import parse_pulses
+
+    bite = parse_pulses("i2=20@0-5;i1i3=20@3-8.5")
+    full = simulate(bite, form="quasi-static", output="arrays")
+    some = simulate(bite, form="quasi-static", save=SaveAt(courses=("x_m",)), output="arrays")
+    assert set(some) - {v.name for v in SUMMARY} == {"time", "x_m"}
+    assert np.array_equal(some["x_m"], full["x_m"])  # the same integration: the states themselves
+    # the summary then comes from the solver's quadratures along its steps, as in a summary-only
+    # run (the same steps: the quadratures are error-controlled), not from the samples
+    alone = simulate(bite, form="quasi-static", save=SaveAt(summary_only=True), output="arrays")
+    for var in SUMMARY:
+        assert np.array_equal(some[var.name], alone[var.name], equal_nan=var.name not in ("status", "message", "i1i3_protracts")), var.name
+    with pytest.raises(InputError, match="not time courses of the schema"):
+        SaveAt(courses=("x_mm",))
+
+
+def test_a_csv_is_written_without_xarray_or_pandas(tmp_path):
+    import subprocess
+    import sys
+
+    import buccalmass
+
+    out = tmp_path / "x.csv"
+    code = (
+        "import sys; from buccalmass.cli import main; "
+        f"main(['simulate', '--quasi-static', '--pulses', 'i2=20@0-2', '--out', {str(out)!r}]); "
+        "print(sorted(m for m in ('xarray', 'pandas', 'dask', 'dask.array') if m in sys.modules))"
+    )
+    env = dict(__import__("os").environ, PYTHONPATH=str(Path(buccalmass.__file__).parents[1]))  # this tree's package
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, env=env)
+    assert done.stdout.strip().splitlines()[-1] == "[]", done.stdout
+    header = out.read_text().splitlines()[0].split(",")
+    assert header == ["time_s"] + [v.name for v in TIME_COURSES]
+    assert (tmp_path / "x.csv.provenance.json").exists()

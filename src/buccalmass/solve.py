@@ -29,6 +29,7 @@ True
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, replace
 from typing import Callable, Literal, Sequence, TYPE_CHECKING
@@ -154,7 +155,7 @@ def simulate(
         return run_itself(params, form=form, solver=solver, tolerances=tolerances, save=save, duration=duration,
                           on_failure=on_failure, progress=progress, output=output)
     stimuli, many_s = _as_list(stimulus, Stimulus, "stimulus")
-    param_list, many_p = _as_list(Parameters.default() if params is None else params, Parameters, "params")
+    param_list, many_p = _as_list(_default_parameters() if params is None else params, Parameters, "params")
     if form not in ("full", "quasi-static"):
         raise InputError(f"form must be 'full' or 'quasi-static', got {form!r}")
     if on_failure not in ("raise", "status"):
@@ -179,6 +180,12 @@ def simulate(
         return arrays if time is None else {"time": time, **arrays}
     return build_dataset(time, courses, summary, single=not (many_s or many_p),
                          member_variables=_varying_parameters(problem, param_list), attrs=_attrs(problem, solver, param_list))
+
+
+@functools.lru_cache(maxsize=1)
+def _default_parameters() -> Parameters:
+    """:meth:`Parameters.default`, built (and validated) once: it is immutable."""
+    return Parameters.default()
 
 
 def _as_list(obj, kind, name):

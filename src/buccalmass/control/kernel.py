@@ -68,6 +68,11 @@ STATUS_NAMES = NAMES
 I_STATUS, I_T_FAIL, I_STEPS, I_NFEV, I_EVENTS, I_GAP, I_PEAK, I_LOCATED, I_FINAL = range(9)
 N_INFO = I_FINAL + N_LOOP_STATE
 
+#: The controller's arrays handed to the kernel as one tuple, in this order (fields of
+#: :class:`buccalmass.control.spec.CompiledController`, :func:`buccalmass.control.run.controller_arrays`).
+CONTROLLER_FIELDS = ("neuron_init", "comp_signal", "comp_arg", "comp_sign", "terms", "term_owner", "input_times", "input_values",
+                     "motor", "load_kind", "load_params", "load_neuron", "grasp_tau", "stall_time")
+
 #: Columns of :func:`sample_mechanics`: the open loop's derived outputs (one definition,
 #: :func:`buccalmass.dynamics.sample_row_into`) and the load on the odontophore [N].
 LOOP_SAMPLE_COLUMNS = SAMPLE_COLUMNS + ("load_n",)
@@ -156,15 +161,20 @@ def _comparators(t, ye, args) -> float:
 
 
 @njit(cache=True)
-def _member(p, y0, neuron_init, comp_signal, comp_arg, comp_sign, thr_on, thr_off, terms, term_owner, input_times, input_values,
-            motor, load_kind, lp, load_neuron, grasp_tau, stall_time, duration, t_out, rtol, atol, max_steps, summary_only,
-            states_out, drive_out, ev_t, ev_n, ev_v, info):
+def _member(p, y0, thr_on, thr_off, controller, t_out, atol, limits, states_out, drive_out, ev_t, ev_n, ev_v, info):
     """Integrate one closed-loop run (see the module docstring).
 
-    ``states_out`` (n_out x 6) receives the state at ``t_out``, ``drive_out`` (n_out x 3) the
-    motor outputs in force (I2 [Hz], I1/I3 [Hz], seaweed held 0/1), ``ev_*`` the event log,
-    ``info`` the :data:`N_INFO` numbers.
+    ``p`` the parameter record, ``y0`` the initial state, ``thr_on``/``thr_off`` the member's
+    comparator thresholds, ``controller`` the controller's arrays (:data:`CONTROLLER_FIELDS`, in
+    that order: :func:`buccalmass.control.run.controller_arrays`), ``t_out`` the output times
+    [s], ``atol`` the absolute tolerances (N_LOOP_STATE), ``limits`` = (duration [s], rtol [-],
+    max_steps, summary_only).  ``states_out`` (n_out x 6) receives the state at ``t_out``,
+    ``drive_out`` (n_out x 3) the motor outputs in force (I2 [Hz], I1/I3 [Hz], seaweed held
+    0/1), ``ev_*`` the event log, ``info`` the :data:`N_INFO` numbers (``I_*``).
     """
+    (neuron_init, comp_signal, comp_arg, comp_sign, terms, term_owner, input_times, input_values, motor, load_kind, lp, load_neuron,
+     grasp_tau, stall_time) = controller
+    duration, rtol, max_steps, summary_only = limits
     n = N_LOOP_STATE
     n_c = comp_signal.size
     n_n = neuron_init.size
@@ -252,19 +262,17 @@ def _member(p, y0, neuron_init, comp_signal, comp_arg, comp_sign, thr_on, thr_of
 
 
 @njit(cache=True, nogil=True)
-def run_batch(lo, hi, P, Y0, neuron_init, comp_signal, comp_arg, comp_sign, THR_ON, THR_OFF, terms, term_owner, input_times,
-              input_values, motor, load_kind, lp, load_neuron, grasp_tau, stall_time, duration, t_out, rtol, atol, max_steps,
-              summary_only, states, drive, ev_t, ev_n, ev_v, info):
-    """:func:`_member` for rows ``lo <= b < hi`` of ``P`` (parameters), ``THR_ON``/``THR_OFF``
-    (thresholds); the GIL is released (ranges of members in parallel threads,
-    :func:`buccalmass.threads.run_ranges`)."""
+def run_batch(lo, hi, P, Y0, THR_ON, THR_OFF, controller, t_out, atol, limits, states, drive, ev_t, ev_n, ev_v, info):
+    """:func:`_member` for rows ``lo <= b < hi`` of ``P`` (parameters), ``Y0`` (initial states),
+    ``THR_ON``/``THR_OFF`` (thresholds) and the outputs; ``controller``, ``t_out``, ``atol``,
+    ``limits`` shared (:func:`_member`).  The GIL is released (ranges of members in parallel
+    threads, :func:`buccalmass.threads.run_ranges`)."""
+    summary_only = limits[3]
     for b in range(lo, hi):
         # summary_only as a run-time flag (as in dopri.run_members), not a literal per branch: one
         # compiled _member instead of two (about 15 s less compiling on 2 cores), the same arithmetic
-        _member(P[b], Y0[b], neuron_init, comp_signal, comp_arg, comp_sign, THR_ON[b], THR_OFF[b], terms, term_owner, input_times,
-                input_values, motor, load_kind, lp, load_neuron, grasp_tau, stall_time, duration, t_out, rtol, atol, max_steps,
-                summary_only, states[0] if summary_only else states[b], drive[0] if summary_only else drive[b], ev_t[b], ev_n[b],
-                ev_v[b], info[b])
+        _member(P[b], Y0[b], THR_ON[b], THR_OFF[b], controller, t_out, atol, limits, states[0] if summary_only else states[b],
+                drive[0] if summary_only else drive[b], ev_t[b], ev_n[b], ev_v[b], info[b])
 
 
 @njit(cache=True, nogil=True)

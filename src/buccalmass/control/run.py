@@ -25,7 +25,7 @@ from ..params import PARAMETER_NAMES, Parameters, record_array
 from ..schema import build_dataset
 from ..solvers import STATE_SCALE, DormandPrince, Tolerances
 from ..threads import run_ranges
-from .kernel import I_EVENTS, I_FINAL, I_GAP, I_LOCATED, I_NFEV, I_PEAK, I_STATUS, I_STEPS, I_T_FAIL, N_INFO, OK, STALLED, run_batch, sample_mechanics
+from .kernel import CONTROLLER_FIELDS, I_EVENTS, I_FINAL, I_GAP, I_LOCATED, I_NFEV, I_PEAK, I_STATUS, I_STEPS, I_T_FAIL, N_INFO, OK, STALLED, run_batch, sample_mechanics
 from .logic import N_LOOP_STATE, S_GRASP
 from .spec import CompiledController, Controller, Load, compile_controller, load_controller, load_load
 
@@ -76,13 +76,19 @@ def _integrate_compiled(cc: CompiledController, P: np.ndarray, duration: float, 
     ev_n = np.full((n, max_events), -1, dtype=np.int64)
     ev_v = np.zeros((n, max_events), dtype=np.int8)
     info = np.zeros((n, N_INFO))
-    run_ranges(
-        run_batch, n, P, Y0, cc.neuron_init, cc.comp_signal, cc.comp_arg, cc.comp_sign, cc.thr_on, cc.thr_off, cc.terms, cc.term_owner,
-        cc.input_times, cc.input_values, cc.motor, cc.load_kind, cc.load_params, cc.load_neuron, cc.grasp_tau, cc.stall_time,
-        float(duration), t_out, float(rtol), np.ascontiguousarray(atol, dtype=float), int(max_steps), bool(summary_only),
-        states, drive, ev_t, ev_n, ev_v, info,
-    )
+    limits = (float(duration), float(rtol), int(max_steps), bool(summary_only))
+    run_ranges(run_batch, n, P, Y0, cc.thr_on, cc.thr_off, controller_arrays(cc), t_out, np.ascontiguousarray(atol, dtype=float), limits,
+               states, drive, ev_t, ev_n, ev_v, info)
     return states, drive, ev_t, ev_n, ev_v, info
+
+
+def controller_arrays(cc: CompiledController) -> tuple:
+    """The compiled controller's arrays as the kernel takes them, by name
+    (:data:`buccalmass.control.kernel.CONTROLLER_FIELDS`), scalars typed once (int, float)."""
+    values = {name: getattr(cc, name) for name in CONTROLLER_FIELDS}
+    values["load_kind"], values["load_neuron"] = int(values["load_kind"]), int(values["load_neuron"])
+    values["grasp_tau"], values["stall_time"] = float(values["grasp_tau"]), float(values["stall_time"])
+    return tuple(values[name] for name in CONTROLLER_FIELDS)
 
 
 def simulate_input(loop, params, *, form, solver, tolerances, save, duration, on_failure, progress, output) -> xr.Dataset:

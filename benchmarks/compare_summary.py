@@ -4,8 +4,8 @@
 one JSON object: how many numbers were compared, how many differ by more than the tolerance
 (|a - b| > tolerance x max(1, |a|, |b|): absolute for numbers below 1, relative above), the
 largest difference, and each difference with its path (``figures.fig6.peak``); text values must
-be equal, keys present in one file only are listed.  The ``provenance`` record (command line,
-version) is not compared.  Exit code 1 if anything differs.
+be equal, keys present in one file only are listed.  Not compared: the ``provenance`` record
+(command line, version) and ``elapsed_s`` (the run's wall time).  Exit code 1 if anything differs.
 """
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ import json
 import math
 import sys
 
-IGNORED = ("provenance",)
+IGNORED = ("provenance", "elapsed_s")
 
 
 def _walk(a, b, path: str, out: dict, tolerance: float) -> None:

@@ -9,10 +9,10 @@ _spec.loader.exec_module(compare_summary)
 
 
 def test_equal_within_the_tolerance_and_differences_named():
-    a = {"fig6": {"peak": 0.45, "n": 3, "label": "bite", "curve": [1.0, 2.0]}, "provenance": {"command": "x"}}
-    same = {"fig6": {"peak": 0.45 + 5e-10, "n": 3, "label": "bite", "curve": [1.0, 2.0 + 1e-9]}, "provenance": {"command": "y"}}
+    a = {"fig6": {"peak": 0.45, "n": 3, "label": "bite", "curve": [1.0, 2.0]}, "provenance": {"command": "x"}, "elapsed_s": 30.0}
+    same = {"fig6": {"peak": 0.45 + 5e-10, "n": 3, "label": "bite", "curve": [1.0, 2.0 + 1e-9]}, "provenance": {"command": "y"}, "elapsed_s": 50.0}
     out = compare_summary.compare(a, same, 1e-9)
-    assert out["equal"] and out["numbers"] == 4  # provenance is not compared
+    assert out["equal"] and out["numbers"] == 4  # provenance and the wall time are not compared
     other = {"fig6": {"peak": 0.46, "n": 3, "label": "swallow", "curve": [1.0, 2.0]}, "extra": 1}
     out = compare_summary.compare(a, other, 1e-9)
     assert not out["equal"]

@@ -418,6 +418,17 @@ def _register_command_modules() -> None:
 _register_command_modules()
 
 
+# --- the cycle as a dynamical system: `continue` and `cycle` (buccalmass.commands.continuation, .cycle)
+def _register_cycle_commands() -> None:
+    import importlib
+
+    for name in ("continuation", "cycle"):
+        importlib.import_module(f".commands.{name}", __package__)
+
+
+_register_cycle_commands()
+
+
 def _option_value(args: List[str], names: tuple[str, ...]) -> Optional[str]:
     """The text given to an option in ``args`` (``--opt VALUE`` or ``--opt=VALUE``), if any."""
     for k, arg in enumerate(args):

@@ -1,0 +1,75 @@
+"""``buccalmass continue``: pseudo-arclength continuation of the equilibria in one parameter,
+with stability, folds and (optionally) the folds continued in a second parameter."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import List, Optional
+
+import typer
+
+from ..cli import _compile_notice, _params, app
+from ..errors import InputError
+
+
+def _range(text: str, option: str) -> tuple[float, float]:
+    parts = [p.strip() for p in text.split(",")]
+    try:
+        lo, hi = (float(p) for p in parts)
+    except ValueError:
+        raise InputError(f"{option} {text!r}: expected two numbers LO,HI") from None
+    if not lo < hi:
+        raise InputError(f"{option} {text!r}: need LO < HI")
+    return lo, hi
+
+
+@app.command("continue")
+def continue_command(
+    parameter: str = typer.Option(..., "--parameter", help="Continued: act_i2, act_i1i3 (held activations) or a parameter name (`buccalmass params`)."),
+    over: str = typer.Option(..., "--range", help="LO,HI of the continued parameter [its unit], e.g. 0,1."),
+    out: Path = typer.Option(..., "--out", help="Folder for continuation.json and continuation.png."),
+    i2: float = typer.Option(0.0, "--i2", help="I2 activation held (start value if continued) [-]."),
+    i1i3: float = typer.Option(0.0, "--i1i3", help="I1/I3 activation held (start value if continued) [-]."),
+    second: Optional[str] = typer.Option(None, "--second", help="Continue every fold in this second parameter too (fold curves)."),
+    second_range: Optional[str] = typer.Option(None, "--second-range", help="LO,HI of the second parameter."),
+    step: float = typer.Option(0.005, "--step", help="Largest continuation step in (X [BML], parameter/scale) [-]."),
+    set_values: Optional[List[str]] = typer.Option(None, "--set", help="Change a parameter: NAME=VALUE (SI units)."),
+) -> None:
+    """Equilibria and stick-zone edges continued in one parameter: stability, folds, fold curves."""
+    from ..analysis.continuation import ContinuationProblem, continuation_report, continue_equilibria, continue_fold
+    from ..io import atomic_directory, atomic_path, check_writable
+    from ..plotting.continuation import plot_continuation
+    from ..provenance import provenance
+
+    check_writable(out, directory=True)
+    lo, hi = _range(over, "--range")
+    if (second is None) != (second_range is None):
+        raise InputError("--second and --second-range go together")
+    if not (0.0 < step <= 0.05):
+        raise InputError(f"--step {step:g}: must be in (0, 0.05]")
+    params = _params(set_values, None)
+    prob = ContinuationProblem(parameter, act_i2=i2, act_i1i3=i1i3, params=params)
+    if second is not None:
+        s_lo, s_hi = _range(second_range, "--second-range")
+        ContinuationProblem(second, act_i2=i2, act_i1i3=i1i3, params=params)  # checks the name
+        if second == parameter:
+            raise InputError("--second must differ from --parameter")
+    with _compile_notice():
+        branches = continue_equilibria(prob, (lo, hi), ds=step)
+        curves = []
+        if second is not None:
+            for b in branches:
+                for f in b.folds:
+                    if f.kind == "smooth":
+                        curves.append(continue_fold(prob, f, second, (s_lo, s_hi), ds=step))
+    report = continuation_report(prob, branches, curves)
+    report["provenance"] = provenance(params)
+    fig = plot_continuation(report)
+    with atomic_directory(out) as folder:
+        with atomic_path(folder / "continuation.json") as tmp:
+            tmp.write_text(json.dumps(report, indent=1, default=str))
+        with atomic_path(folder / "continuation.png") as tmp:
+            fig.savefig(tmp, format="png", dpi=110)
+    folds = ", ".join(f"{f['value']:.6g} ({f['branch'][0]}, X {f['x_bml']:.4f} BML)" for f in report["folds"]) or "none"
+    typer.echo(f"{out}/: continuation.json, continuation.png; {len(branches)} curves; folds in {parameter}: {folds}")

@@ -1,0 +1,1 @@
+"""``buccalmass cycle``: the closed loop's periodic orbit, its stability and its response to load."""

@@ -228,3 +228,13 @@ def test_cli_cycle_bad_controller_is_one_line_and_writes_nothing(tmp_path, capsy
     code, _, err = run_cli(["cycle", "--controller", "reduced-swalow", "--out", str(out)], capsys)
     assert code == 2 and len(err.strip().splitlines()) == 1 and "reduced-swalow" in err
     assert not out.exists()
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("controller", ["reduced-bite", "boolean-bite", "boolean-reject"])
+def test_the_other_built_in_controllers(controller):
+    """Period against a long engine run (1e-6 relative), one multiplier 1 (1e-6), the rest inside the unit circle."""
+    cyc = periodic_orbit(HybridLoop(controller), transient_cycles=4)
+    assert cyc.period_s == pytest.approx(engine_period(controller, duration=300.0), rel=1e-6)
+    assert np.min(np.abs(cyc.multipliers - 1.0)) < 1e-6
+    assert np.all(np.sort(np.abs(cyc.multipliers))[:-1] < 1.0)

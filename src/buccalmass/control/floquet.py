@@ -50,10 +50,10 @@ from ..muscle import active_fraction
 from ..params import Parameters
 from .loads import grasp_rate
 from .logic import (
+    MAX_SWEEPS,
     N_LOOP_STATE,
     init_comparators,
     load_values,
-    mechanics,
     motor_outputs,
     needs_mechanics,
     refresh_comparators,
@@ -61,7 +61,7 @@ from .logic import (
     switching,
     update_neurons,
 )
-from .spec import LOAD_NONE, LOAD_RAMP, LOAD_SEAWEED, SIG_TIME, SIG_TIME_IN_STATE, Load, compile_controller
+from .spec import LOAD_RAMP, LOAD_SEAWEED, SIG_TIME, SIG_TIME_IN_STATE, Load, compile_controller
 
 __all__ = ["HybridLoop", "Cycle", "periodic_orbit", "cycle_report", "continue_cycle", "STATE_NAMES", "STATE_UNITS"]
 
@@ -416,8 +416,6 @@ class HybridLoop:
         Returns (state after the reset, [(neuron index, value), ...])."""
         u = np.asarray(u, float).copy()
         changes = []
-        from .logic import MAX_SWEEPS
-
         for _ in range(MAX_SWEEPS):
             sig = self.signals(t, u, mode, last_change)
             flips = refresh_comparators(sig, self.sign, self.on, self.off, mode.comp_state)
@@ -568,21 +566,11 @@ class HybridLoop:
             if j < self.cc.comp_signal.size:
                 u_post, changes = self.settle(t_new, u_pre, mode, last_change)
             else:
-                changes = []
-                u_post = u_pre.copy()
-                if j in (self.cc.comp_signal.size, self.cc.comp_signal.size + 1):
-                    mode.mech = self.mech_mode(u_post, mode)
-                    if mode.mech == mode_before.mech:  # the crossing's own side, decided by the event
-                        mode.mech = {(PROTRACT, 0): STICK, (STICK, 0): PROTRACT, (STICK, 1): RETRACT,
-                                     (RETRACT, 1): STICK}[(mode_before.mech, j - self.cc.comp_signal.size)]
-                else:
-                    self.set_bounds(u_post, mode)
-                    if j == self.cc.comp_signal.size + 2:
-                        mode.pin2 = True
-                    else:
-                        mode.pin13 = True
-                # a signal of a comparator may depend on the mode (V, load): settle the controller too
-                u_post, changes = self.settle(t_new, u_post, mode, last_change)
+                # a hinge switch or a bound: the state past the zero sets the new mode (in settle),
+                # and a comparator's signal may depend on the mode (V, load): the controller settles too
+                u_post, changes = self.settle(t_new, u_pre, mode, last_change)
+                if (mode.mech, mode.pin2, mode.pin13) == (mode_before.mech, mode_before.pin2, mode_before.pin13):
+                    raise SolverError(f"cycle ({self.controller.name}): {kind} at t = {t_new:.9g} s changed no mode")
             S = None
             phi_before = None
             if variational:
@@ -663,7 +651,7 @@ def _i2_onset(loop: HybridLoop):
 
 
 def periodic_orbit(loop: HybridLoop, *, magnitude: float | None = None, transient_cycles: int = 6, t_transient: float = 120.0,
-                   tol: float = 1e-11, max_newton: int = 12, guess=None, period_max: float = 60.0) -> Cycle:
+                   tol: float = 1e-10, max_newton: int = 12, guess=None, period_max: float = 60.0) -> Cycle:
     """The periodic orbit by shooting on the Poincare section of I2's drive onset.
 
     The section is the comparator event at which the controller's I2 drive rises from 0 (the
@@ -704,6 +692,7 @@ def periodic_orbit(loop: HybridLoop, *, magnitude: float | None = None, transien
         u0[loop.n - 1] = mag
     n, m = loop.n, loop.n_phys
     residual = math.inf
+    history = []
     for it in range(max_newton + 1):
         def ret(ev, key0=key0, section_kind=section_kind):
             return ev.kind == section_kind and ev.mode_before.key() == key0 and onset(ev)
@@ -716,6 +705,7 @@ def periodic_orbit(loop: HybridLoop, *, magnitude: float | None = None, transien
         u1 = out["u"]
         r = (u1 - u0)[:m] / loop.scale[:m]
         residual = float(np.max(np.abs(r)))
+        history.append(residual)
         # DP = R_u Pi Phi(T-): projection along f- onto the section, then the reset
         phi_pre = last.phi_before
         Pi = np.eye(n) - np.outer(last.field_before, last.normal) / float(last.normal @ last.field_before)
@@ -724,10 +714,13 @@ def periodic_orbit(loop: HybridLoop, *, magnitude: float | None = None, transien
             if last.u_after[5 + i] == 0.0 and last.u_before[5 + i] != 0.0:
                 R[5 + i, 5 + i] = 0.0  # the section event resets this clock
         DP = R @ Pi @ phi_pre
-        if residual < tol or it == max_newton:
-            break
+        if residual < tol or it == max_newton or (it >= 2 and residual > 0.5 * history[-2] and residual < 1e3 * tol):
+            break  # converged, or at the integration's noise floor
         A = DP[:m, :m] - np.eye(m)
-        delta = np.linalg.solve(A, -(u1 - u0)[:m])
+        try:
+            delta = np.linalg.solve(A, -(u1 - u0)[:m])
+        except np.linalg.LinAlgError:
+            raise SolverError(f"cycle ({loop.controller.name}): a multiplier is 1 (DP - I singular): the cycle is not isolated") from None
         u0 = u0.copy()
         u0[:m] += delta
         if not np.all(np.isfinite(u0)):
@@ -741,7 +734,7 @@ def periodic_orbit(loop: HybridLoop, *, magnitude: float | None = None, transien
     # shift times to start at 0
     return Cycle(loop, float(period), u0.copy(), mode0.copy(), lc0 - t_start, {"event": section_kind, "start_time_s": t_start},
                  M[:m, :m].copy(), DP.copy(), mult, out["events"], out["segments"], M.copy(), residual, it, mag,
-                 {"t_start": t_start, "key0": key0})
+                 {"t_start": t_start, "key0": key0, "newton_history": history})
 
 
 # --------------------------------------------------------------------------- responses
@@ -939,6 +932,7 @@ def cycle_report(cyc: Cycle, *, with_prc: bool = True, n_samples: int = 200) -> 
 
 
 def _mode_at(cyc, k):
+    """The mode of segment ``k`` of a cycle."""
     return cyc.segments[k][3]
 
 
@@ -991,4 +985,52 @@ def continue_cycle(controller, values, *, parameter: str, params=None, load=None
     return rows
 
 
-_ = (LOAD_NONE, mechanics)
+#: Gill & Chiel 2020 (eNeuro 7(3)), loaded vs unloaded swallows, 5 animals: mean and SEM of the
+#: relative change [-] (shared/ANIMAL-DATA-NOTES.md).  Compared, never fitted.
+GILL_CHIEL_2020 = {
+    "period_s": (0.32, 0.09),  # interval between swallows
+    "inward_movement_s": (0.60, 0.17),  # duration of the inward (retraction) movement
+    "i2_burst_s": (-0.18, 0.08),  # I2 burst duration
+    "i1i3_burst_s": (0.69, 0.16),  # B3/B6/B9 burst duration (this model's I1/I3 drive)
+}
+
+
+def loaded_swallow_response(controller, load="seaweed", params=None, *, rtol: float = 1e-10) -> dict:
+    """The model's linear and full responses to a load, against Gill & Chiel 2020's loaded swallows.
+
+    The load family is ``load`` (default the tethered, unbreakable seaweed) with its magnitude
+    eps (its grasp force for a seaweed) from 0 (unloaded) to the load's own value.  *Linear*:
+    (dD/deps at eps = 0) x eps / D for each duration D (:func:`period_sensitivity`,
+    :func:`durations`); *full*: the cycle shot again at the load's value, (D_loaded - D) / D.
+    Returns {metric: {"unloaded_s", "loaded_s", "linear", "full", "animals_mean", "animals_sem",
+    "full_within_1_sem", "full_within_2_sem"}} and the magnitude used."""
+    free = HybridLoop(controller, params, load=load, load_n=0.0, rtol=rtol)
+    c0 = periodic_orbit(free)
+    sens = period_sensitivity(c0)
+    d0 = durations(c0, sens["dtimes_deps"])
+    loaded = HybridLoop(controller, params, load=load, rtol=rtol)
+    eps = loaded.magnitude0
+    c1 = periodic_orbit(loaded)
+    d1 = durations(c1)
+    out = {"controller": free.controller.name, "load": free.load_label, "magnitude_n": eps, "metrics": {}}
+    for key, (mean, sem) in GILL_CHIEL_2020.items():
+        D0, dD = d0[key]
+        full = (d1[key][0] - D0) / D0 if D0 > 0 else math.nan
+        out["metrics"][key] = {
+            "unloaded_s": D0, "loaded_s": d1[key][0], "linear": dD * eps / D0 if D0 > 0 else math.nan, "full": full,
+            "animals_mean": mean, "animals_sem": sem,
+            "full_within_1_sem": bool(abs(full - mean) <= sem), "full_within_2_sem": bool(abs(full - mean) <= 2 * sem),
+        }
+    return out
+
+
+def _main() -> None:  # pragma: no cover - the numbers of docs/cycles.md
+    import json
+    import sys
+
+    controllers = sys.argv[1:] or ["reduced-swallow", "boolean-swallow"]
+    print(json.dumps([loaded_swallow_response(c) for c in controllers], indent=1))
+
+
+if __name__ == "__main__":  # pragma: no cover
+    _main()

@@ -238,3 +238,15 @@ def test_the_other_built_in_controllers(controller):
     assert cyc.period_s == pytest.approx(engine_period(controller, duration=300.0), rel=1e-6)
     assert np.min(np.abs(cyc.multipliers - 1.0)) < 1e-6
     assert np.all(np.sort(np.abs(cyc.multipliers))[:-1] < 1.0)
+
+
+def test_continuation_in_a_threshold_marks_the_behaviour_change():
+    """x_on 0.14 BML (the reduced swallow) to 0.25 BML (above the pure-bite boundary of
+    docs/control.md, 0.225 BML): a swallow, then a bite, the change marked."""
+    from buccalmass.control.floquet import continue_cycle
+
+    rows = continue_cycle("reduced-swallow", [0.14, 0.25], parameter="x_on")
+    assert [r["status"] for r in rows] == ["ok", "ok"]
+    assert [r["behaviour"] for r in rows] == ["swallow", "bite"]
+    assert rows[1]["change"] == "swallow -> bite"
+    assert rows[0]["period_s"] == pytest.approx(5.2883514, rel=1e-6)  # the preset's own cycle (x_on = 0.14)

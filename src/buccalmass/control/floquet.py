@@ -71,6 +71,9 @@ STATE_UNITS = ("m", "1", "1", "N", "1")
 PROTRACT, STICK, RETRACT = 1, 0, -1
 MODE_NAMES = {PROTRACT: "protracting", STICK: "stuck", RETRACT: "retracting"}
 _NEG_INF = -1e300
+#: Relative tolerance of the transient that gives the shooting its first guess [-] (Newton then
+#: works at the loop's tolerance).
+TRANSIENT_RTOL = 1e-7
 #: Events fire when a switching function exceeds this [its unit: BML, N, -] rather than 0, so that
 #: one resting exactly at 0 (the net force at rest with the muscles silent) is not a crossing.
 EVENT_OFFSET = 1e-13
@@ -249,9 +252,11 @@ class Mode:
     pin13: bool
 
     def copy(self) -> "Mode":
+        """An independent copy."""
         return Mode(self.comp_state.copy(), self.neurons.copy(), self.mech, self.pin2, self.pin13)
 
     def key(self) -> tuple:
+        """The controller's part of the mode, hashable (comparators, neurons)."""
         return (self.comp_state.tobytes(), self.neurons.tobytes())
 
 
@@ -348,23 +353,29 @@ class HybridLoop:
     # ---------------------------------------------------------------- pieces
 
     def state_names(self) -> list[str]:
+        """Names of the physical continuous state (units: :data:`STATE_UNITS`, clocks [s])."""
         return list(STATE_NAMES) + [f"clock_{self.cc.neuron_names[k]}_s" for k in self.clock_neurons]
 
     def attached(self, mode: Mode) -> bool:
+        """Whether a seaweed is held (its reserved neuron is on) in ``mode``."""
         return self.cc.load_neuron >= 0 and mode.neurons[self.cc.load_neuron] == 1
 
     def drive(self, mode: Mode):
+        """(I2 [Hz], I1/I3 [Hz], grasp command [-]) of ``mode``'s neurons."""
         return motor_outputs(mode.neurons, self.cc.motor)
 
     def args(self, mode: Mode) -> tuple:
+        """The compiled vector field's arguments in ``mode``."""
         f2, f13, gcmd = self.drive(mode)
         return (self.n, self.n_clk, mode.mech, mode.pin2, mode.pin13, f2, f13, gcmd, self.load_kind, self.lp, self.mag_index,
                 self.attached(mode), self.cc.grasp_tau, self.p)
 
     def field(self, u, mode: Mode) -> np.ndarray:
+        """du/dt in ``mode`` [state units per s]."""
         return _plain_rhs(np.asarray(u, float), *self.args(mode))
 
     def jacobian(self, u, mode: Mode) -> np.ndarray:
+        """d(du/dt)/du in ``mode`` (central differences) [1/s in state units]."""
         f0 = np.empty(self.n)
         jac = np.empty((self.n, self.n))
         _field_jacobian(np.asarray(u, float), *self.args(mode), self.steps, f0, jac)
@@ -377,12 +388,14 @@ class HybridLoop:
         return q
 
     def last_change(self, t, u, base):
+        """Times of the neurons' last changes [s]: ``base``, with the clocks' neurons at t - c."""
         out = base.copy()
         for i, k in enumerate(self.clock_neurons):
             out[k] = t - u[5 + i]
         return out
 
     def signals(self, t, u, mode: Mode, last_change) -> np.ndarray:
+        """Each comparator's signal at (t, u) (:func:`buccalmass.control.logic.signal_values`) [signal units]."""
         y = _loop_state(np.asarray(u, float), self.n, self.n_clk, mode.mech, self.load_kind, self._lp_eff(u), self.mag_index,
                         self.attached(mode), self.p)
         sig = np.empty(self.cc.comp_signal.size)
@@ -391,9 +404,11 @@ class HybridLoop:
         return sig
 
     def branch_forces(self, u, mode: Mode):
+        """(f+, f-) at u [N] (the hinge's Filippov tests, with the load)."""
         return _branch_forces(np.asarray(u, float), self.n, self.load_kind, self.lp, self.mag_index, self.attached(mode), self.p)
 
     def mech_mode(self, u, mode: Mode) -> int:
+        """The hinge's mode at u by the engine's Filippov rule (PROTRACT, STICK or RETRACT)."""
         fp, fm = self.branch_forces(u, mode)
         protract, retract = fp > 0.0, fm < 0.0
         if protract and retract:
@@ -462,6 +477,7 @@ class HybridLoop:
         return out
 
     def event_kind(self, j: int, mode: Mode) -> str:
+        """A name for switching function ``j`` of ``mode``."""
         n_c = self.cc.comp_signal.size
         if j < n_c:
             return f"comparator:{self.comp_names[j]}"
@@ -490,8 +506,10 @@ class HybridLoop:
         return u, mode, last_change
 
     def run(self, t0, u0, mode0: Mode, last_change0, *, t_max: float, variational: bool = False, stop=None, phi0=None,
-            keep_segments: bool = False, max_events: int = 100000):
+            keep_segments: bool = False, max_events: int = 100000, rtol: float | None = None):
         """Integrate from (t0, u0, mode0) until ``stop(event)`` is True or ``t_max`` [s].
+
+        ``rtol``: the relative tolerance of this run (default the loop's).
 
         Returns dict: ``t``, ``u``, ``mode``, ``last_change`` (the end), ``events`` (list of
         Event), ``phi`` (the fundamental matrix incl. saltations, if ``variational``),
@@ -500,6 +518,7 @@ class HybridLoop:
         from scipy.integrate import solve_ivp
 
         n = self.n
+        rtol = self.rtol if rtol is None else float(rtol)
         t = float(t0)
         u = np.asarray(u0, float).copy()
         mode = mode0.copy()
@@ -528,12 +547,12 @@ class HybridLoop:
             if variational:
                 y0 = np.concatenate([u, phi.reshape(-1)])
                 rhs = lambda tt, yy, args=args: _augmented_rhs(yy, *args, self.steps)  # noqa: E731
-                atol = np.concatenate([self.atol, np.full(n * n, self.rtol)])
+                atol = np.concatenate([rtol * self.scale, np.full(n * n, rtol)])
             else:
                 y0 = u
                 rhs = lambda tt, yy, args=args: _plain_rhs(yy, *args)  # noqa: E731
-                atol = self.atol
-            sol = solve_ivp(rhs, (t, t_max), y0, method="DOP853", rtol=self.rtol, atol=atol, events=evs, dense_output=True)
+                atol = rtol * self.scale
+            sol = solve_ivp(rhs, (t, t_max), y0, method="DOP853", rtol=rtol, atol=atol, events=evs, dense_output=True)
             if sol.status < 0:
                 raise SolverError(f"cycle ({self.controller.name}): {sol.message} at t = {sol.t[-1]:.6g} s")
             if sol.status == 0:
@@ -645,6 +664,7 @@ class Cycle:
 
 
 def _i2_onset(loop: HybridLoop):
+    """A predicate: the event is a comparator crossing at which the I2 drive rises from 0."""
     def is_onset(ev: Event) -> bool:
         return ev.drive_after[0] > 0 and motor_outputs(ev.mode_before.neurons, loop.cc.motor)[0] == 0 and ev.kind.startswith("comparator:")
     return is_onset
@@ -656,7 +676,8 @@ def periodic_orbit(loop: HybridLoop, *, magnitude: float | None = None, transien
 
     The section is the comparator event at which the controller's I2 drive rises from 0 (the
     cycle onset of :func:`buccalmass.control.cycles.cycle_table`).  From the engine's resting
-    start, ``transient_cycles`` cycles (at most ``t_transient`` [s]) give the guess (or
+    start, ``transient_cycles`` cycles (at most ``t_transient`` [s], at rtol
+    :data:`TRANSIENT_RTOL`) give the guess (or
     ``guess`` = (u0, mode0, last_change0) of a nearby cycle); then Newton on the return map
     P(u0) - u0 = 0, its Jacobian DP = R_u (I - f- n^T / n^T f-) Phi from the variational
     equations, to ``tol`` in the scaled state.
@@ -678,7 +699,7 @@ def periodic_orbit(loop: HybridLoop, *, magnitude: float | None = None, transien
                 count[0] += 1
             return count[0] > transient_cycles
 
-        out = loop.run(0.0, u, mode, lc, t_max=t_transient, stop=stop)
+        out = loop.run(0.0, u, mode, lc, t_max=t_transient, stop=stop, rtol=TRANSIENT_RTOL)
         if not out["stopped"]:
             raise SolverError(f"cycle ({loop.controller.name}): fewer than {transient_cycles} cycles within {t_transient:g} s "
                               "(the loop stalls or never restarts I2): no cycle to find")
@@ -829,13 +850,32 @@ def orbit_samples(cyc: Cycle, n_samples: int = 400) -> dict:
 
 
 def behaviour(cyc: Cycle, samples: dict | None = None) -> dict:
-    """Bite or swallow by the paper's criterion (:mod:`buccalmass.control.cycles`): the sign of
-    I1/I3's active impulse up to the peak [N s]; and the peak [BML]."""
+    """What the cycle does, by the paper's criterion (:mod:`buccalmass.control.cycles`): each
+    feeding cycle within the period (onset to onset of I2's drive; a period may hold several,
+    e.g. a bite then a swallow) is a bite when I1/I3's active impulse up to its peak is positive
+    [N s], else a swallow.  Returns ``behaviour`` ("bite", "swallow", or the sequence joined by
+    "+"), ``feeding_cycles`` (onsets per period), ``peak_bml`` (the period's highest) and
+    per-cycle ``peaks_bml``, ``i1i3_active_impulse_to_peak_ns``."""
     s = samples or orbit_samples(cyc)
-    k = int(np.argmax(s["x_bml"]))
+    t, x, fa = s["t_s"], s["x_bml"], s["f_i1i3_active_n"]
     acting = s["u"][:, 2] > cyc.loop.p.activation_offset
-    imp = float(np.trapezoid(np.where(acting[: k + 1], s["f_i1i3_active_n"][: k + 1], 0.0), s["t_s"][: k + 1]))
-    return {"behaviour": "bite" if imp > 0 else "swallow", "peak_bml": float(s["x_bml"][k]), "i1i3_active_impulse_to_peak_ns": imp}
+    onset = _i2_onset(cyc.loop)
+    t0 = cyc.extras["t_start"]
+    starts = [0.0] + [e.time_s - t0 for e in cyc.events[:-1] if onset(e)]
+    bounds = starts + [cyc.period_s]
+    kinds, peaks, impulses = [], [], []
+    for lo, hi in zip(bounds[:-1], bounds[1:]):
+        idx = np.flatnonzero((t >= lo) & (t < hi))
+        if idx.size < 2:
+            continue
+        k = idx[int(np.argmax(x[idx]))]
+        sel = idx[idx <= k]
+        imp = float(np.trapezoid(np.where(acting[sel], fa[sel], 0.0), t[sel])) if sel.size > 1 else 0.0
+        kinds.append("bite" if imp > 0 else "swallow")
+        peaks.append(float(x[k]))
+        impulses.append(imp)
+    return {"behaviour": "+".join(kinds), "feeding_cycles": len(kinds), "peak_bml": float(np.max(x)), "peaks_bml": peaks,
+            "i1i3_active_impulse_to_peak_ns": impulses}
 
 
 def phase_response(cyc: Cycle, n_samples: int = 200) -> dict:
@@ -912,6 +952,8 @@ def cycle_report(cyc: Cycle, *, with_prc: bool = True, n_samples: int = 200) -> 
                     "state": cyc.u0[: loop.n_phys].tolist()},
         "behaviour": beh["behaviour"],
         "peak_bml": beh["peak_bml"],
+        "feeding_cycles_per_period": beh["feeding_cycles"],
+        "peaks_bml": beh["peaks_bml"],
         "i1i3_active_impulse_to_peak_ns": beh["i1i3_active_impulse_to_peak_ns"],
         "shooting_residual": cyc.newton_residual,
         "newton_iterations": cyc.newton_iterations,
@@ -971,7 +1013,7 @@ def continue_cycle(controller, values, *, parameter: str, params=None, load=None
             rows.append({"value": float(v), "period_s": cyc.period_s,
                          "multipliers": [[float(np.real(z)), float(np.imag(z))] for z in cyc.multipliers],
                          "stable": bool(np.sort(np.abs(cyc.multipliers))[-2] < 1.0), "behaviour": beh["behaviour"],
-                         "peak_bml": beh["peak_bml"], "status": "ok"})
+                         "peak_bml": beh["peak_bml"], "feeding_cycles": beh["feeding_cycles"], "status": "ok"})
             prev = cyc
         except SolverError as exc:
             rows.append({"value": float(v), "period_s": math.nan, "multipliers": [], "stable": False, "behaviour": "",
@@ -982,6 +1024,8 @@ def continue_cycle(controller, values, *, parameter: str, params=None, load=None
             b["change"] = f"{a['behaviour']} -> {b['behaviour']}"
         elif a["status"] == "ok" and b["status"] != "ok":
             b["change"] = "cycle lost"
+        elif a["status"] != "ok" and b["status"] == "ok":
+            b["change"] = f"cycle found ({b['behaviour']})"
     return rows
 
 

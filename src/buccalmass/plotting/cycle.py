@@ -64,6 +64,7 @@ def plot_branch(rows: list, parameter: str, unit: str = "") -> Figure:
             ax1.annotate(r["change"], (r["value"], np.nanmax(T) if np.isfinite(T).any() else 1), fontsize=7, rotation=90, va="top")
     ax1.plot([], [], "o", color="C0", label="swallow")
     ax1.plot([], [], "o", color="C3", label="bite")
+    ax1.plot([], [], "o", color="k", label="several feeding cycles per period (e.g. bite+swallow)")
     ax1.plot([], [], "x", color="k", label="no cycle")
     ax1.legend(fontsize=7)
     ax1.set_ylabel("period [s]")

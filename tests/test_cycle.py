@@ -250,3 +250,25 @@ def test_continuation_in_a_threshold_marks_the_behaviour_change():
     assert [r["behaviour"] for r in rows] == ["swallow", "bite"]
     assert rows[1]["change"] == "swallow -> bite"
     assert rows[0]["period_s"] == pytest.approx(5.2883514, rel=1e-6)  # the preset's own cycle (x_on = 0.14)
+
+
+def test_isrc_matches_the_shape_change_of_a_slightly_loaded_cycle(swallow):
+    """The iSRC (uniform rescaling) against (X_eps(theta T_eps) - X_0(theta T_0)) / eps of a cycle
+    shot with a 0.1 mN static load, at phases more than 2 % of the period from any event (the
+    uniform rescaling is exact only between events whose times shift with the period)."""
+    from buccalmass.control.floquet import orbit_samples
+
+    rep = cycle_report(swallow, n_samples=20)
+    eps = 1e-4
+    loaded = periodic_orbit(HybridLoop("reduced-swallow", load_n=eps))
+    x0 = orbit_samples(swallow, 400)["u"][:, 0]
+    x1 = orbit_samples(loaded, 400)["u"][:, 0]
+    brute = (x1 - x0) / eps
+    pred = np.asarray(rep["isrc"]["dx_deps_m_per_n"])
+    theta = np.arange(400) / 400
+    t0, T = swallow.extras["t_start"], swallow.period_s
+    events = np.array([(e.time_s - t0) / T for e in swallow.events] + [0.0])
+    away = np.min(np.abs(theta[:, None] - events[None, :]), axis=1) > 0.02
+    assert away.sum() > 200
+    scale = np.max(np.abs(pred[away]))
+    assert np.max(np.abs(brute[away] - pred[away])) < 0.03 * scale

@@ -737,6 +737,8 @@ def periodic_orbit(loop: HybridLoop, *, magnitude: float | None = None, transien
         DP = R @ Pi @ phi_pre
         if residual < tol or it == max_newton or (it >= 2 and residual > 0.5 * history[-2] and residual < 1e3 * tol):
             break  # converged, or at the integration's noise floor
+        if it >= 3 and history[-1] > history[-2] > history[-3]:
+            break  # diverging: no cycle near the guess
         A = DP[:m, :m] - np.eye(m)
         try:
             delta = np.linalg.solve(A, -(u1 - u0)[:m])
@@ -1004,7 +1006,7 @@ def continue_cycle(controller, values, *, parameter: str, params=None, load=None
                 c = prev
                 guess = (c.u0, c.mode0, c.last_change0 + c.extras["t_start"], c.extras["t_start"], c.section["event"], c.extras["key0"])
             try:
-                cyc = periodic_orbit(loop, guess=guess)
+                cyc = periodic_orbit(loop, guess=guess, max_newton=6)
             except SolverError:
                 if guess is None:
                     raise

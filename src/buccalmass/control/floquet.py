@@ -42,7 +42,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numba import njit
 
-from ..dynamics import N_STATE, activation_inputs
+from ..dynamics import activation_inputs, initial_state
 from ..errors import InputError, SolverError
 from ..forces import i1i3_active_axial_force, muscle_axial_force_slope, muscle_axial_forces, muscle_state
 from ..hinge import hinge_elastic_force, maxwell_force_rate
@@ -61,7 +61,7 @@ from .logic import (
     switching,
     update_neurons,
 )
-from .spec import LOAD_RAMP, LOAD_SEAWEED, SIG_TIME, SIG_TIME_IN_STATE, Load, compile_controller
+from .spec import LOAD_RAMP, LOAD_SEAWEED, SIG_TIME, SIG_TIME_IN_STATE, Controller, Load, compile_controller, load_controller, load_load
 
 __all__ = ["HybridLoop", "Cycle", "periodic_orbit", "cycle_report", "continue_cycle", "STATE_NAMES", "STATE_UNITS"]
 
@@ -241,6 +241,22 @@ def _loop_state(u, n, n_clk, mode, load_kind, lp, mag_index, attached, p):
 # --------------------------------------------------------------------------- the hybrid system in Python
 
 
+def _as_controller(controller) -> Controller:
+    if isinstance(controller, Controller):
+        return controller
+    if isinstance(controller, str) or hasattr(controller, "__fspath__"):
+        return load_controller(controller)
+    raise InputError(f"cycle: controller must be a Controller, a built-in name or a TOML path, got {type(controller).__name__}")
+
+
+def _as_load(load) -> Load | None:
+    if load is None or isinstance(load, Load):
+        return load
+    if isinstance(load, str) or hasattr(load, "__fspath__"):
+        return load_load(load)
+    raise InputError(f"cycle: load must be a Load, a built-in name or a TOML path, got {type(load).__name__}")
+
+
 @dataclass
 class Mode:
     """The discrete state: comparators, neurons, the hinge's mode, the activations' bounds."""
@@ -292,8 +308,6 @@ class HybridLoop:
 
     def __init__(self, controller, params: Parameters | None = None, *, load=None, load_n: float | None = None,
                  thresholds: dict | None = None, rtol: float = 1e-10):
-        from .run import _as_controller, _as_load
-
         self.controller = _as_controller(controller)
         ld = _as_load(load)
         self.params = params or Parameters.default()
@@ -491,11 +505,9 @@ class HybridLoop:
 
     def start(self, magnitude: float | None = None):
         """The engine's initial state (at rest, grasp open) settled at t = 0: (u, mode, last_change)."""
-        from .run import initial_loop_state
-
-        y = initial_loop_state(self.p)
+        y = initial_state(self.p)  # the engine's start: at rest, activations at their bounds; the grasp open (g = 0)
         u = np.zeros(self.n)
-        u[:5] = y[[0, 2, 3, 4, 5]]
+        u[:4] = y[[0, 2, 3, 4]]
         u[self.n - 1] = self.magnitude0 if magnitude is None else magnitude
         mode = Mode(np.zeros(self.cc.comp_signal.size, np.int8), self.cc.neuron_init.copy(), STICK, False, False)
         mode.mech = self.mech_mode(u, mode)

@@ -1,4 +1,4 @@
-"""The error contract (issue 13): each bad value exits 2 with ONE line that names the option (in
+"""The error contract: each bad value exits 2 with ONE line that names the option (in
 the user's words) and leaves nothing behind (some cases in real subprocesses, the rest in this
 process, which is faster and checks the same); provenance, --version, --help."""
 
@@ -38,6 +38,23 @@ BAD = {
     "recording-short-row": (["convert", "{d}/shortrec.csv", "--emg", "I2_EMG", "--eng", "BN2_ENG", "--out", "{d}/o/s.csv"], "row 2 is short: no value in column 'BN2_ENG'"),
     "recording-folder": (["simulate", "--recording", "{d}/folder", "--emg", "I2_EMG", "--eng", "BN2_ENG", "--out", "{d}/o/s.csv"], "is a folder"),
     "slow-recording": (["convert", "{d}/rec1k.csv", "--emg", "I2_EMG", "--eng", "BN2_ENG", "--out", "{d}/o/s.csv"], "needs at least 4000 Hz"),
+    # runaway sizes, refused before any work (buccalmass.budget): 8.5e6 samples
+    "dt-memory-csv": (["simulate", "--pulses", "i2=20@0-5;i1i3=20@3-8.5", "--quasi-static", "--dt", "1e-6", "--out", "{d}/o/x.csv"],
+                      "8,500,001 samples, about 13.6 GB of memory for the .csv output (--max-memory 1 GB)"),
+    "dt-memory-nc": (["simulate", "--pulses", "i2=20@0-5;i1i3=20@3-8.5", "--quasi-static", "--dt", "1e-6", "--out", "{d}/o/x.nc"],
+                     "raise --max-memory (e.g. --max-memory 3GB)"),
+    "dt-memory-closed-loop": (["simulate", "--controller", "boolean-bite", "--duration", "5", "--dt", "1e-6", "--out", "{d}/o/x.nc"],
+                              "raise --max-memory"),
+    "max-memory-text": (["simulate", "--pulses", "i2=20@0-5", "--max-memory", "lots", "--out", "{d}/o/x.nc"], "--max-memory 'lots': expected a size"),
+    "dt-coarse": (["simulate", "--pulses", "i2=20@0-5", "--dt", "100", "--out", "{d}/o/x.csv"],
+                  "--dt 100 s gives 2 samples over 5 s: the peak protraction and its time are read from the samples"),
+    "pulses-empty-segment": (["simulate", "--pulses", "i2=20@0-5;;i1i3=20@3-8", "--out", "{d}/o/x.csv"], "--pulses pulse 2 is empty"),
+    "pulses-trailing-separator": (["simulate", "--pulses", "i2=20@0-5;", "--out", "{d}/o/x.csv"], "--pulses pulse 2 is empty"),
+    "pulses-undefined-number": (["simulate", "--pulses", "i2=1_0@0-5", "--out", "{d}/o/x.csv"], "--pulses cannot read 'i2=1_0@0-5'"),
+    "animate-fps-zero": (["animate", "--pulses", "i2=20@0-5", "--fps", "0", "--out", "{d}/m.gif"], "--fps must be a positive number"),
+    "animate-duration": (["animate", "--pulses", "i2=20@0-5", "--duration", "10000", "--out", "{d}/m.gif"], "the movie would have 250000 frames"),
+    "animate-dpi": (["animate", "--pulses", "i2=20@0-5", "--dpi", "1", "--out", "{d}/m.gif"], "--dpi must be a whole number from 20 to 400"),
+    "animate-empty-segment": (["animate", "--pulses", "i2=20@0-5;;i1i3=20@3-8", "--out", "{d}/m.gif"], "--pulses pulse 2 is empty"),
 }
 
 INPUTS = {"folder", "short.csv", "nohead.csv", "bad.json", "rec1k.csv", "shortrec.csv"}
@@ -58,7 +75,7 @@ def _inputs(d: Path) -> None:
 #: Cases also run as real processes (`python -m buccalmass`): the contract holds outside pytest too
 #: (typer's own usage error, and a parse error that must not leave the --out folder it names behind;
 #: each process costs ~1.5 s of imports, the other cases check the same contract in this process).
-IN_A_PROCESS = {"missing-out", "pulses"}
+IN_A_PROCESS = {"missing-out", "pulses", "dt-memory-csv"}
 
 
 def _in_this_process(argv, cwd: Path, *, stdout: bool = False):
@@ -197,6 +214,70 @@ def test_params_printed_has_its_own_title(tmp_path):
     printed = _in_this_process(["params", "--printed"], tmp_path, stdout=True)[2].splitlines()[0]
     default = _in_this_process(["params"], tmp_path, stdout=True)[2].splitlines()[0]
     assert "as printed" in printed and "defaults" in default and printed.strip() != default.strip()
+
+
+def test_an_error_after_the_progress_bar_is_one_line_in_a_file(tmp_path):
+    """The issue's probe as typed: standard error redirected to a file (not a terminal), where a
+    progress bar would leave an empty line before the error."""
+    with open(tmp_path / "e.txt", "w") as err:
+        code = subprocess.run([sys.executable, "-m", "buccalmass", "animate", "--pulses", "i2=20@0-5", "--fps", "0", "--out", "m.gif"],
+                              env=ENV, cwd=tmp_path, stdout=subprocess.DEVNULL, stderr=err, timeout=300).returncode
+    text = (tmp_path / "e.txt").read_text()
+    assert code == 2 and text == "buccalmass: error: --fps must be a positive number, got 0.0\n", text
+    assert {p.name for p in tmp_path.iterdir()} == {"e.txt"}
+
+
+def test_progress_bar_draws_nothing_off_a_terminal(capsys):
+    from buccalmass.progress import progress_bar
+
+    with progress_bar("x", delay_s=0.0) as progress:
+        for k in range(3):
+            progress(k, 3)
+    assert capsys.readouterr().err == ""
+
+
+def test_compile_notice_once_terminal_or_not(monkeypatch, capsys):
+    """With a cold cache the notice goes to standard error (here captured: not a terminal), once per process."""
+    import threading
+
+    import buccalmass.cli as cli
+    import buccalmass.compiled as compiled
+
+    monkeypatch.setattr(compiled, "cache_is_cold", lambda *a, **k: True)
+    monkeypatch.setattr(cli, "_compile_notice_shown", False)
+    for _ in range(2):
+        printed = threading.Event()
+        with cli._compile_notice(delay_s=0.0):
+            for _ in range(1000):  # wait for the timer's thread (a readiness check, not a timing)
+                if cli._compile_notice_shown:
+                    printed.set()
+                    break
+                threading.Event().wait(0.01)
+        assert printed.is_set()
+    assert capsys.readouterr().err == cli.COMPILE_NOTICE + "\n"
+
+
+def test_compile_notice_waits_for_a_cold_cache(monkeypatch, capsys):
+    import buccalmass.cli as cli
+    import buccalmass.compiled as compiled
+
+    monkeypatch.setattr(compiled, "cache_is_cold", lambda *a, **k: False)
+    monkeypatch.setattr(cli, "_compile_notice_shown", False)
+    with cli._compile_notice(delay_s=0.0):
+        pass
+    assert capsys.readouterr().err == "" and not cli._compile_notice_shown
+
+
+@pytest.mark.slow
+def test_a_first_run_says_it_compiles_in_a_log(tmp_path):
+    """A real cold cache (an empty NUMBA_CACHE_DIR), standard error to a pipe: the notice, once, then the result."""
+    env = {**ENV, "NUMBA_CACHE_DIR": str(tmp_path / "cache")}
+    proc = subprocess.run([sys.executable, "-m", "buccalmass", "simulate", "--pulses", "i2=20@0-1", "--quasi-static", "--out", "r.nc"],
+                          env=env, cwd=tmp_path, capture_output=True, text=True, timeout=900)
+    assert proc.returncode == 0, proc.stderr
+    from buccalmass.cli import COMPILE_NOTICE
+
+    assert proc.stderr == COMPILE_NOTICE + "\n"
 
 
 def test_compiled_cache_is_cold_in_an_empty_cache(tmp_path):

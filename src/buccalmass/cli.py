@@ -95,6 +95,7 @@ def simulate(
         None, "--controller", help="Closed loop: a built-in controller (reduced-bite, reduced-swallow, boolean-bite, boolean-swallow, boolean-reject) or a TOML file; quasi-static form; needs --duration."
     ),
     load: Optional[str] = typer.Option(None, "--load", help="External load with --controller: ramp, seaweed, seaweed-breakable, seaweed-latching or a TOML file."),
+    max_memory: str = typer.Option("1GB", "--max-memory", help="Refuse a run whose output would need more memory than this (e.g. 4GB)."),
 ) -> None:
     """Simulate the model from stimulation frequencies, a recording, or a closed-loop controller."""
     from .io import write_run
@@ -111,13 +112,20 @@ def simulate(
     except InputError as exc:
         raise InputError(f"--dt: {exc}") from None
 
+    from .budget import parse_memory
+
+    budget = parse_memory(max_memory)
     _check_out(out, (".csv", ".nc"), inputs=(stimulus, recording, params_file, controller, load))
+    if duration is not None and not (math.isfinite(duration) and duration > 0):
+        raise InputError(f"--duration must be a positive number of seconds, got {duration!r}")
     if controller is not None or load is not None:
-        from .control.cli import simulate_controller  # issue 14: the closed loop
+        from .control.cli import simulate_controller
 
         given = [name for name, v in (("--stimulus", stimulus), ("--pulses", pulses), ("--recording", recording)) if v is not None]
         if controller is None or given:
             raise InputError("--controller replaces --stimulus/--pulses/--recording (and --load needs --controller)")
+        if duration is not None:
+            _check_run_size(duration, output_interval, out, budget)
         typer.echo(simulate_controller(controller, load, duration, _params(set_values, params_file), out, rtol, output_interval))
         return
     given = [name for name, v in (("--stimulus", stimulus), ("--pulses", pulses), ("--recording", recording)) if v is not None]
@@ -143,8 +151,7 @@ def simulate(
 
         rec = read_recording(recording, emg=emg, eng=eng)
         stim, _ = recording_to_stimulus(rec, emg, eng)
-    if duration is not None and not (math.isfinite(duration) and duration > 0):
-        raise InputError(f"--duration must be a positive number of seconds, got {duration!r}")
+    _check_run_size(duration if duration is not None else stim.end_s, output_interval, out, budget)
     with _compile_notice(), progress_bar("simulating") as progress:
         ds = run_simulation(stim, params, form="quasi-static" if quasi_static else "full", tolerances=tolerances,
                             save=save, duration=duration, progress=progress)
@@ -154,8 +161,19 @@ def simulate(
     typer.echo(_run_line(out, ds))
 
 
+def _check_run_size(duration_s: float, dt_s: float, out: Path, budget_bytes: int) -> None:
+    """Before any work: the output of ``duration_s`` [s] every ``dt_s`` [s] fits ``--max-memory``
+    and is fine enough for the summary read from its samples (:mod:`buccalmass.budget`)."""
+    from .budget import check_output_memory, check_summary_grid
+
+    if duration_s <= 0:
+        return  # no length: the engine's own message ("give a duration")
+    check_output_memory(duration_s, dt_s, out.suffix, budget_bytes, what=f"the {out.suffix} output")
+    check_summary_grid(duration_s, dt_s)
+
+
 def _run_line(out: Path, ds) -> str:
-    """The summary line of ``simulate``, with a warning where the two forms part (issue 8)."""
+    """The summary line of ``simulate``, with a warning where the two forms part."""
     from .checks import FORM_DIFFERENCE_NOTICE_BML
 
     line = (
@@ -383,19 +401,36 @@ def bifurcation(
     typer.echo(f"{out}/: bifurcation.png, bifurcation_i2.nc, bifurcation_i1i3.nc")
 
 
+#: The notice :func:`_compile_notice` prints (once per process).
+COMPILE_NOTICE = "buccalmass: compiling the model, first run only (about half a minute)..."
+_compile_notice_shown = False
+
+
 @contextlib.contextmanager
 def _compile_notice(delay_s: float = 1.0) -> Iterator[None]:
     """Around the model's work: if the compiled model is not built yet (first run, or after a
-    code change), say so once the work has gone on for ``delay_s`` [s].  Not at once, so that
-    an input error the work finds in its first moments is still the only line printed; and
-    only to a terminal, like the progress bars (a script or a log gets the one-line contract)."""
+    code change), say so on standard error, terminal or log, once the work has gone on for
+    ``delay_s`` [s], and once per process.  Not at once, so that an error the work finds in its
+    first moments is still the only line printed.
+
+    Parameters
+    ----------
+    delay_s : float
+        Time the work runs before the notice [s].
+    """
     import threading
 
     from .compiled import cache_is_cold
 
+    def notice() -> None:
+        global _compile_notice_shown
+        if not _compile_notice_shown:
+            _compile_notice_shown = True
+            print(COMPILE_NOTICE, file=sys.stderr, flush=True)
+
     timer = None
-    if sys.stderr.isatty() and cache_is_cold():
-        timer = threading.Timer(delay_s, lambda: typer.echo("compiling the model, first run only (about half a minute)...", err=True))
+    if not _compile_notice_shown and cache_is_cold():
+        timer = threading.Timer(delay_s, notice)
         timer.daemon = True
         timer.start()
     try:

@@ -21,13 +21,15 @@ from .io import atomic_path
 from .params import Parameters
 from .stimulus import Stimulus
 
-__all__ = ["MOVIE_SUFFIXES", "frame_times", "reference_lines", "load_run", "simulate_run", "movie_frames", "write_movie"]
+__all__ = ["MOVIE_SUFFIXES", "check_dpi", "frame_times", "reference_lines", "load_run", "simulate_run", "movie_frames", "write_movie"]
 
 MOVIE_SUFFIXES = (".mp4", ".gif")
 #: Largest number of frames a movie may have (an hour at 25 fps would be 90,000).
 MAX_FRAMES = 20_000
 #: Relative tolerance of the simulated runs: ``buccalmass simulate``'s default ``--rtol`` [-].
 SIMULATE_RTOL = 1e-7
+#: Sample spacing of the simulated runs: ``buccalmass simulate``'s default ``--dt`` [s].
+SIMULATE_DT_S = 1e-3
 _RUN_VARIABLES = ("x_m", "x_bml", "act_i2", "act_i1i3", "f_i2_n", "f_i1i3_n", "f_hinge_n")
 
 
@@ -46,6 +48,12 @@ def frame_times(start_s: float, duration_s: float, fps: float, speed: float) -> 
     if n > MAX_FRAMES:
         raise InputError(f"the movie would have {n} frames (at most {MAX_FRAMES}); raise --speed or lower --fps")
     return start_s + np.arange(n) * (speed / fps)
+
+
+def check_dpi(dpi: int) -> None:
+    """Refuse a resolution outside 20 to 400 dots per inch [1/in] (80 gives 1120 x 480 px)."""
+    if isinstance(dpi, bool) or not isinstance(dpi, (int, np.integer)) or not 20 <= dpi <= 400:
+        raise InputError(f"--dpi must be a whole number from 20 to 400, got {dpi!r}")
 
 
 def reference_lines(params: Parameters) -> list[tuple[str, float, str]]:
@@ -108,7 +116,7 @@ def simulate_run(stimulus: Stimulus, params: Parameters, duration: float | None 
     written by that command and its stimulus give the same movie."""
     from .solve import SaveAt, Tolerances, simulate
 
-    return simulate(stimulus, params, form="quasi-static", tolerances=Tolerances(SIMULATE_RTOL), save=SaveAt(dt=1e-3),
+    return simulate(stimulus, params, form="quasi-static", tolerances=Tolerances(SIMULATE_RTOL), save=SaveAt(dt=SIMULATE_DT_S),
                     duration=duration)
 
 
@@ -168,8 +176,7 @@ def write_movie(run: xr.Dataset, params: Parameters, path: str | Path, *, fps: f
     suffix = f".{format.lower()}" if format else path.suffix.lower()
     if suffix not in MOVIE_SUFFIXES:
         raise InputError(f"--out {path}: use .mp4 or .gif")
-    if isinstance(dpi, bool) or not isinstance(dpi, (int, np.integer)) or not 20 <= dpi <= 400:
-        raise InputError(f"--dpi must be a whole number from 20 to 400, got {dpi!r}")
+    check_dpi(dpi)
     t = run["time"].values
     times = frame_times(float(t[0]), float(t[-1] - t[0]), fps, speed)
     refs = reference_lines(params) if references is None else references

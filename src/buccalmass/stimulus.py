@@ -167,13 +167,34 @@ def square_pulses(
     return Stimulus(t, level(pulses["i2"]), level(pulses["i1i3"]))
 
 
-_PULSE = re.compile(
-    r"^\s*(?P<m>i2|i1i3)\s*=\s*(?P<f>[^@\s]+)\s*@\s*(?P<a>[^-\s]+)\s*-\s*(?P<b>\S+)\s*$"
-)
+#: A number of the pulse form: digits with an optional decimal point and exponent (no sign,
+#: no ``inf``/``nan``, no ``_`` separators: Python's :func:`float` accepts those, the form does not).
+_NUMBER = r"(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?"
+_PULSE = re.compile(rf"^\s*(?P<m>i2|i1i3)\s*=\s*(?P<f>{_NUMBER})\s*@\s*(?P<a>{_NUMBER})\s*-\s*(?P<b>{_NUMBER})\s*$")
+_EXAMPLE = "'i2=20@0-5;i1i3=20@3-8.5'"
 
 
 def parse_pulses(text: str) -> Stimulus:
     """Parse the inline pulse form ``"i2=20@0-5;i1i3=20@3-8.5"``.
+
+    The grammar, and nothing else::
+
+        pulses := pulse (";" pulse)*
+        pulse  := muscle "=" number "@" number "-" number      (frequency [Hz] @ start [s] - end [s])
+        muscle := "i2" | "i1i3"
+        number := digits with an optional "." and exponent (e.g. 20, 0.5, 2.5e-1); no sign
+
+    Spaces around the parts are allowed; an empty pulse (``;;``, a leading or trailing ``;``) is not.
+
+    Parameters
+    ----------
+    text : str
+        The pulses.
+
+    Returns
+    -------
+    Stimulus
+        The square pulses as breakpoints [s] and frequencies [Hz].
 
     Examples
     --------
@@ -181,20 +202,18 @@ def parse_pulses(text: str) -> Stimulus:
     [20.0, 0.0]
     """
     pulses: dict[str, list] = {"i2": [], "i1i3": []}
-    parts = [p for p in text.split(";") if p.strip()]
-    if not parts:
-        raise InputError("pulses: empty; expected e.g. 'i2=20@0-5;i1i3=20@3-8.5'")
-    for part in parts:
+    if not text.strip():
+        raise InputError(f"pulses: empty; expected e.g. {_EXAMPLE}")
+    for k, part in enumerate(text.split(";"), 1):
+        if not part.strip():
+            raise InputError(f"pulses: pulse {k} is empty (';;' or a ';' at an end); separate pulses by one ';', e.g. {_EXAMPLE}")
         m = _PULSE.match(part)
         if not m:
             raise InputError(
-                f"pulses: cannot read {part.strip()!r}; expected MUSCLE=HZ@START-END with MUSCLE i2 or i1i3"
+                f"pulses: cannot read {part.strip()!r}; expected MUSCLE=HZ@START-END with MUSCLE i2 or i1i3 and "
+                f"plain non-negative numbers, e.g. {_EXAMPLE}"
             )
-        try:
-            values = tuple(float(m[g]) for g in "fab")
-        except ValueError:
-            raise InputError(f"pulses: {part.strip()!r} has a value that is not a number") from None
-        pulses[m["m"]].append(values)
+        pulses[m["m"]].append(tuple(float(m[g]) for g in "fab"))
     return square_pulses(**pulses)
 
 

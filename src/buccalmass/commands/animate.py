@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
+import math
 import signal
-
-import numpy as np
 from pathlib import Path
 from typing import List, Optional
+
+import numpy as np
 
 import typer
 
@@ -30,30 +31,39 @@ def animate(
     dpi: int = typer.Option(80, "--dpi", help="Resolution: 80 gives 1120 x 480 pixels."),
     set_values: Optional[List[str]] = typer.Option(None, "--set", help="Change a parameter: NAME=VALUE (SI units); for a run file, the run's."),
     params_file: Optional[Path] = typer.Option(None, "--params", help="JSON/TOML file of parameter overrides."),
+    max_memory: str = typer.Option("1GB", "--max-memory", help="Refuse a simulated run that would need more memory than this (e.g. 4GB)."),
 ) -> None:
     """Movie of a run: the mid-sagittal cut-through to scale, the displacement trace, the activations.
 
     A stimulus is simulated with the quasi-static form (buccalmass.solve.simulate, compiled, as
     `buccalmass simulate --quasi-static`).  Frames: duration x fps / speed.
     """
-    from rich.console import Console
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+    from ..budget import check_output_memory, parse_memory
+    from ..cli import _compile_notice
+    from ..movie import MOVIE_SUFFIXES, SIMULATE_DT_S, check_dpi, frame_times, load_run, simulate_run, write_movie
+    from ..progress import progress_bar
 
-    from ..movie import MOVIE_SUFFIXES, load_run, simulate_run, write_movie
-
+    budget = parse_memory(max_memory)
     given = [n for n, v in (("RUN", run_file), ("--stimulus", stimulus), ("--pulses", pulses)) if v is not None]
     if len(given) != 1:
         raise InputError("give exactly one of RUN (a .nc/.csv run), --stimulus STIM.csv, --pulses P")
     _check_out(out, MOVIE_SUFFIXES, inputs=(run_file, stimulus, params_file))
+    check_dpi(dpi)
+    frame_times(0.0, 1.0, fps, speed)  # --fps and --speed are positive numbers
+    if duration is not None and not (math.isfinite(duration) and duration > 0):
+        raise InputError(f"--duration must be a positive number of seconds, got {duration!r}")
+    if run_file is not None and duration is not None:
+        raise InputError("--duration applies to --stimulus/--pulses; a run file has its own length")
     if out.suffix.lower() == ".mp4":
         from ..movie import _mp4_encoder
 
         _mp4_encoder()  # fail before simulating if MP4 cannot be written
     params = _params(set_values, params_file)
+    stim = None
     if run_file is not None:
-        if duration is not None:
-            raise InputError("--duration applies to --stimulus/--pulses; a run file has its own length")
         run = load_run(run_file)
+        t = run["time"].values
+        frame_times(float(t[0]), float(t[-1] - t[0]), fps, speed)  # the movie's size, before any drawing
     else:
         if stimulus is not None:
             from ..stimulus import read_stimulus_csv
@@ -62,18 +72,24 @@ def animate(
         else:
             from ..stimulus import parse_pulses
 
-            stim = parse_pulses(pulses)
-        run = simulate_run(stim, params, duration)
+            try:
+                stim = parse_pulses(pulses)
+            except InputError as exc:
+                raise InputError(f"--pulses {str(exc).removeprefix('pulses: ')}") from None
+        length = duration if duration is not None else stim.end_s
+        if length <= 0:
+            raise InputError("the stimulus ends at 0 s (one row): give --duration")
+        frame_times(0.0, length, fps, speed)  # the movie's size, before simulating
+        check_output_memory(length, SIMULATE_DT_S, ".nc", budget, what="the simulated run (one sample per ms)")
+        with _compile_notice():
+            run = simulate_run(stim, params, duration)
     # the title comes from the run alone, so a run file and its stimulus give the same movie
     k = int(np.argmax(run["x_bml"].values))
     title = f"peak {float(run['x_bml'][k]):.3f} BML at {float(run['time'][k]):.2f} s"
     previous = signal.signal(signal.SIGTERM, _terminate)
     try:
-        with Progress(TextColumn("animating"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn(), transient=True,
-                      console=Console(stderr=True)) as bar:
-            task = bar.add_task("frames", total=None)
-            n = write_movie(run, params, out, fps=fps, speed=speed, dpi=dpi, title=title,
-                            progress=lambda done, total: bar.update(task, completed=done, total=total))
+        with _compile_notice(), progress_bar("animating", delay_s=0.0) as progress:
+            n = write_movie(run, params, out, fps=fps, speed=speed, dpi=dpi, title=title, progress=progress)
     finally:
         signal.signal(signal.SIGTERM, previous)
     t = run["time"].values

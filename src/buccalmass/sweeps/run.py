@@ -22,6 +22,7 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import math
+import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -491,7 +492,7 @@ def run_sweep(
         factors = [_chunk_factors(plan, c) if new_store else None for c in todo]
         futures = [skeleton] if skeleton is not None else []
         futures += client.map(compute_chunk, [job] * len(todo), todo, factors, retries=TASK_RETRIES, pure=False)
-        bar = _progress(members_todo) if progress else None
+        bar = _progress(members_todo) if progress and _stderris_terminal() else None
         computed = finished = 0
         try:
             for future in as_completed(futures):
@@ -544,6 +545,13 @@ def _chunks_done_now(out: Path) -> int:
 def _chunks_not_done(out: Path) -> int:
     """A task: the number of chunks of the store at ``out`` not marked done."""
     return int((~st.done_chunks(out)).sum())
+
+
+def _stderris_terminal() -> bool:
+    """A bar only on a terminal: written to a log, rich ends it with an empty line."""
+    from ..progress import is_terminal
+
+    return is_terminal(sys.stderr)
 
 
 def _progress(total: int):

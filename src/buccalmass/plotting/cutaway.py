@@ -1,7 +1,7 @@
 """The mid-sagittal cut-through of the buccal mass, drawn to scale, and the movie frame.
 
 Computes no physics: the positions come from a run (``x_m`` and the time courses of
-:func:`buccalmass.engine.simulate_fast` / :func:`buccalmass.simulation.simulate`) and
+:func:`buccalmass.solve.simulate`) and
 the shapes from :func:`buccalmass.geometry.cut_through` (eqs 1, 2 and I2's tangent-and-
 arc path, docs/model.md).  Drawn, in millimetres, in the plane of the axis:
 
@@ -74,8 +74,9 @@ SPHERE_COLOUR = "#d6607a"
 #: Muscle colours: inactive (Act 0) to fully active (Act 1).
 I2_COLOURS = ("#cccccc", "#1f77b4")
 I1I3_COLOURS = ("#cccccc", "#ff7f0e")
-_I2_CMAP = LinearSegmentedColormap.from_list("i2_activation", I2_COLOURS)
-_I1I3_CMAP = LinearSegmentedColormap.from_list("i1i3_activation", I1I3_COLOURS)
+# as lists: matplotlib 3.8.0 reads a tuple of two as one (colour, alpha) pair
+_I2_CMAP = LinearSegmentedColormap.from_list("i2_activation", list(I2_COLOURS))
+_I1I3_CMAP = LinearSegmentedColormap.from_list("i1i3_activation", list(I1I3_COLOURS))
 _HINGE_COLOUR = "0.25"
 #: Arrow length per newton of axial force [mm/N].
 FORCE_SCALE_MM_PER_N = 5.0

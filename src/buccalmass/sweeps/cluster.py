@@ -82,6 +82,9 @@ def start_fork_server() -> None:
         home = str(Path(sys.modules["buccalmass"].__file__).resolve().parents[1])
         saved = os.environ.get("PYTHONPATH")
         os.environ["PYTHONPATH"] = home + (os.pathsep + saved if saved else "")
+        from .forkserver import FORK_SERVER_ENV
+
+        os.environ[FORK_SERVER_ENV] = str(os.getpid())  # the server knows itself by it (.forkserver)
         # The server and every worker forked from it are born with SIGINT blocked (a blocked
         # signal stays blocked across fork and exec): a terminal's Ctrl-C reaches the whole
         # process group, and this command alone handles it (closes the cluster, exits 130);
@@ -91,11 +94,14 @@ def start_fork_server() -> None:
         # (multiprocessing's resource tracker is started first: starting it unblocks SIGINT.)
         multiprocessing.resource_tracker.ensure_running()
         old_mask = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+        before = _children()
         try:
-            # what Process.start() calls first (multiprocessing has no public name for it)
+            # what Process.start() calls first (multiprocessing.forkserver's public ensure_running)
             multiprocessing.forkserver.ensure_running()
         finally:
             signal.pthread_sigmask(signal.SIG_SETMASK, old_mask)
+            os.environ.pop(FORK_SERVER_ENV, None)
+            _fork_server_pids.update(_children() - before)
             if saved is None:
                 del os.environ["PYTHONPATH"]
             else:
@@ -141,24 +147,31 @@ def start_fork_server_early(argv) -> bool:
 
 #: Set once :func:`local_cluster` has started workers from the fork server.
 _fork_server_used = False
+#: Process ids of the fork server :func:`start_fork_server` started (the children that appeared
+#: while it ran: the server alone, the resource tracker having been started before).
+_fork_server_pids: set[int] = set()
+
+
+def _children() -> set[int]:
+    """Process ids of this process's children (psutil, a dependency of Dask's distributed)."""
+    import psutil
+
+    return {child.pid for child in psutil.Process().children()}
 
 
 def _stop_unused_fork_server() -> None:
     """At exit: end a fork server that no local cluster used (:func:`start_fork_server_early`).
 
     It would end by itself once its preload is done (it notices that this process has gone),
-    but it would spend that preload's CPU first.  Uses multiprocessing's record of the server's
-    process id, a private name (Python 3.8-3.13); without it, this does nothing."""
-    import multiprocessing.forkserver
-
-    pid = getattr(getattr(multiprocessing.forkserver, "_forkserver", None), "_forkserver_pid", None)
-    if _fork_server_used or not pid:
+    but it would spend that preload's CPU first (about 2 s on one core)."""
+    if _fork_server_used:
         return
-    try:
-        os.kill(pid, signal.SIGKILL)
-        os.waitpid(pid, 0)
-    except (OSError, ChildProcessError):
-        pass
+    for pid in _fork_server_pids:
+        try:
+            os.kill(pid, signal.SIGKILL)
+            os.waitpid(pid, 0)
+        except (OSError, ChildProcessError):
+            pass
 
 
 def _skip_dask_preload_list() -> None:

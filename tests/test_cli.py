@@ -35,7 +35,7 @@ def test_csv_keeps_full_precision(tmp_path, capsys):
     import xarray as xr
 
     ds = xr.open_dataset(nc)
-    frame = pd.read_csv(out)
+    frame = pd.read_csv(out, float_precision="round_trip")  # exact on every pandas (2.1 parses the last digit approximately by default)
     assert np.array_equal(frame.x_m.values, ds.x_m.values)  # bit-identical through the CSV
     assert ds.x_m.attrs["units"] == "m"
 

@@ -250,7 +250,9 @@ def read_stimulus_csv(path: str | Path) -> Stimulus:
             if pd.isna(raw):
                 raise InputError(f"{where}: row {bad[0] + 1} is short: no value in column {name}")
             raise InputError(f"{where}: row {bad[0] + 1}, column {name}: {raw!r} is not a finite number")
-        values[name] = num.to_numpy(dtype=float)
+        # Python's float() rounds each decimal text correctly; pandas' parser (2.1) may be one unit
+        # in the last place off, so a stimulus written with %.17g would not read back bit for bit
+        values[name] = np.array([float(text) for text in col], dtype=float)
     try:
         return Stimulus(**values)
     except InputError as exc:

@@ -32,6 +32,9 @@ MULTIPROCESSING_METHOD = "forkserver"
 FORKSERVER_PRELOAD = ("buccalmass.sweeps.forkserver", "distributed", "zarr")
 #: Set in the environment of the local cluster's workers (:func:`local_cluster`).
 LOCAL_WORKER_ENV = "BUCCALMASS_LOCAL_WORKER"
+#: Set in the environment the fork server starts with (:func:`start_fork_server`): this process's
+#: id, by which the server knows itself when it imports :mod:`.forkserver`.
+FORK_SERVER_ENV = "BUCCALMASS_FORK_SERVER"
 
 #: Dask settings of the local cluster (:func:`local_cluster`), each applied only where you have
 #: not set it yourself (a ``DASK_...`` environment variable or a Dask config file of yours
@@ -82,8 +85,6 @@ def start_fork_server() -> None:
         home = str(Path(sys.modules["buccalmass"].__file__).resolve().parents[1])
         saved = os.environ.get("PYTHONPATH")
         os.environ["PYTHONPATH"] = home + (os.pathsep + saved if saved else "")
-        from .forkserver import FORK_SERVER_ENV
-
         os.environ[FORK_SERVER_ENV] = str(os.getpid())  # the server knows itself by it (.forkserver)
         # The server and every worker forked from it are born with SIGINT blocked (a blocked
         # signal stays blocked across fork and exec): a terminal's Ctrl-C reaches the whole

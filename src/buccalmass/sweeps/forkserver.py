@@ -15,7 +15,7 @@ Two numba settings are fixed here, before numba is imported, because they cannot
 Only this server process and the workers forked from it see these settings; the command's own
 process (and a cluster of your own) keep theirs.
 
-The fork server is recognised by :data:`FORK_SERVER_ENV`, which
+The fork server is recognised by :data:`buccalmass.sweeps.cluster.FORK_SERVER_ENV`, which
 :func:`buccalmass.sweeps.cluster.start_fork_server` sets in the environment the server is started
 with, and which the server removes here once it has read it.  Imported anywhere else
 (documentation tools, ``pytest --doctest-modules``) it does nothing.
@@ -25,13 +25,12 @@ from __future__ import annotations
 
 import os
 
-#: Environment variable marking the fork server's process (its value: this process's parent's pid).
-FORK_SERVER_ENV = "BUCCALMASS_FORK_SERVER"
+from .cluster import FORK_SERVER_ENV
 
 
 def _in_fork_server() -> bool:
     """True in the fork server :func:`buccalmass.sweeps.cluster.start_fork_server` started
-    (:data:`FORK_SERVER_ENV` names this process's parent), which then forgets the mark."""
+    (``FORK_SERVER_ENV`` names this process's parent), which then forgets the mark."""
     marked = os.environ.pop(FORK_SERVER_ENV, None)
     return marked is not None and marked == str(os.getppid())
 

@@ -20,12 +20,13 @@ those at ``N``.
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from ..errors import InputError
-from .spec import SweepSpec
+if TYPE_CHECKING:  # the spec module imports this one (its sensitivity designs); this one only names its class
+    from .spec import SweepSpec
 
 __all__ = ["METHODS", "OUTPUTS", "sample", "problem", "analyze", "check_for_sensitivity", "CONF_LEVEL", "RESAMPLES"]
 

@@ -1,0 +1,134 @@
+"""The package's import graph: no cycles, and every module importable on its own.
+
+The graph is read from the source (:mod:`ast`): every ``import`` of a buccalmass module,
+at module level or inside a function (a lazy import is still a dependency), except those
+under ``if TYPE_CHECKING:`` (annotations only) and those of a module's own parent packages
+(a package is always imported before its modules, so such an import never loads anything).
+
+:data:`KNOWN` lists the edges that still close a cycle, each with the module's owner and the
+fix; the lead removes an entry once the fix is merged, and the test then keeps it out.
+"""
+
+import ast
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1] / "src" / "buccalmass"
+
+#: Edges (importer, imported) that close a cycle today, and the fix.
+KNOWN = {
+    ("buccalmass.io", "buccalmass.provenance"): (
+        "io.write_run imports provenance.atomic_path_with_sidecar, which imports io.atomic_path (io.py: engine helper): "
+        "move sidecar_path and atomic_path_with_sidecar from provenance.py into io.py beside atomic_path, then "
+        "provenance imports nothing of io"
+    ),
+}
+
+
+def _module_name(path: Path) -> str:
+    parts = list(path.relative_to(ROOT.parent).with_suffix("").parts)
+    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+
+
+MODULES = {_module_name(p): p for p in sorted(ROOT.rglob("*.py"))}
+
+
+def _imports(name: str, path: Path) -> set[str]:
+    """The buccalmass modules ``name`` imports (see the module docstring for what counts)."""
+    package = name.split(".") if path.name == "__init__.py" else name.split(".")[:-1]
+    found: set[str] = set()
+
+    def add(target: str, names=()) -> None:
+        for alias in names:
+            if f"{target}.{alias}" in MODULES:
+                found.add(f"{target}.{alias}")
+                return
+        if target in MODULES:
+            found.add(target)
+
+    class Visitor(ast.NodeVisitor):
+        def visit_If(self, node):
+            if isinstance(node.test, ast.Name) and node.test.id == "TYPE_CHECKING":
+                for child in node.orelse:
+                    self.visit(child)
+                return
+            self.generic_visit(node)
+
+        def visit_Import(self, node):
+            for alias in node.names:
+                add(alias.name)
+
+        def visit_ImportFrom(self, node):
+            base = package[: len(package) - node.level + 1] if node.level else []
+            target = ".".join(base + ([node.module] if node.module else [])) if node.level else node.module or ""
+            for alias in node.names:
+                add(target, [alias.name])
+
+    Visitor().visit(ast.parse(path.read_text(encoding="utf-8")))
+    ancestors = {".".join(name.split(".")[:k]) for k in range(1, name.count(".") + 1)}
+    return {m for m in found if m != name and m not in ancestors}
+
+
+def _cycles(edges: dict[str, set[str]]) -> list[list[str]]:
+    """Strongly connected components of more than one module (Tarjan's algorithm)."""
+    index, low, stack, on, out = {}, {}, [], set(), []
+
+    def visit(v):
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        on.add(v)
+        for w in sorted(edges[v]):
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            comp = []
+            while True:
+                w = stack.pop()
+                on.discard(w)
+                comp.append(w)
+                if w == v:
+                    break
+            if len(comp) > 1:
+                out.append(sorted(comp))
+
+    sys.setrecursionlimit(max(sys.getrecursionlimit(), 10 * len(edges)))
+    for v in sorted(edges):
+        if v not in index:
+            visit(v)
+    return out
+
+
+def test_the_graph_finds_a_planted_cycle():
+    assert _cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
+
+
+def test_no_import_cycles_but_the_known_ones():
+    edges = {name: _imports(name, path) for name, path in MODULES.items()}
+    for importer, imported in KNOWN:
+        assert imported in edges[importer], f"known edge {importer} -> {imported} is gone: remove it from KNOWN"
+        edges[importer].discard(imported)
+    assert _cycles(edges) == []
+
+
+def test_known_edges_still_close_their_cycle():
+    """An entry of KNOWN stays only while it is needed: with it the cycle is there."""
+    edges = {name: _imports(name, path) for name, path in MODULES.items()}
+    cycles = _cycles(edges)
+    for importer, imported in KNOWN:
+        assert any(importer in c and imported in c for c in cycles), f"{importer} -> {imported} closes no cycle now"
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", sorted(MODULES))
+def test_each_module_imports_alone(name):
+    """A fresh interpreter imports the module by itself (no reliance on another module loaded first)."""
+    proc = subprocess.run([sys.executable, "-c", f"import {name}"], capture_output=True, text=True, timeout=300,
+                          env={**os.environ, "PYTHONPATH": str(ROOT.parent)})
+    assert proc.returncode == 0, proc.stderr.strip().splitlines()[-1:]

@@ -33,7 +33,7 @@ import re
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any, Callable, Mapping
 
 import numpy as np
 
@@ -51,7 +51,6 @@ SENSITIVITY_KINDS = ("saltelli", "morris")
 FORMS = ("quasi-static", "full")
 #: Largest number of members of one sweep (the store holds every member's summary in one array).
 MAX_MEMBERS = 100_000_000
-_TOP_KEYS = {"stimulus", "stimulus_file", "controller", "load", "duration_s", "form", "design", "factors", "set", "save"}
 #: Prefix of a factor that is a threshold of the spec's closed-loop controller (``controller.x_on``).
 THRESHOLD_PREFIX = "controller."
 _PLACEHOLDER_FIELD = re.compile(r"\{([A-Za-z_][A-Za-z0-9_]*)\}")
@@ -291,8 +290,93 @@ def member_stimulus(template: str, values: Mapping[str, float]) -> Stimulus:
     return parse_pulses(template.format_map({k: repr(float(v)) for k, v in values.items()}))
 
 
+@dataclass(frozen=True)
+class Key:
+    """One key of a spec's table, declared: the TOML types it takes, its default, its rule.
+
+    ``types`` are the Python types TOML gives (a number is ``(int, float)``, never ``bool``);
+    ``rule`` the condition a value of those types must meet, and ``must`` how the error says
+    it ("... must be <must>, got <value>").  :func:`_read_table` is the one validator.
+    """
+
+    types: tuple[type, ...]
+    default: Any = None
+    rule: Callable[[Any], bool] | None = None
+    must: str = ""
+
+
+_NUMBER = (int, float)
+_POSITIVE = Key(_NUMBER, None, lambda v: math.isfinite(v) and v > 0, "> 0 s")
+
+#: The top level of a spec (the stimulus and the controller are read by :func:`_stimulus_inputs`).
+TOP_KEYS: dict[str, Key] = {
+    "stimulus": Key((str,), None, None, "a string like 'i2=20@0-5;i1i3=20@{onset_s}-8.5'"),
+    "stimulus_file": Key((str,), None, None, "a path (string)"),
+    "controller": Key((str,)),
+    "load": Key((str,)),
+    "duration_s": _POSITIVE,
+    "form": Key((str,), "quasi-static", lambda v: v in FORMS, f"one of {', '.join(FORMS)}"),
+    "design": Key((dict,), {}),
+    "factors": Key((dict,), {}),
+    "set": Key((dict,), {}),
+    "save": Key((dict,), {}),
+}
+#: ``[design]``: how the members are picked (``n`` defaults by :func:`_design`).
+DESIGN_KEYS: dict[str, Key] = {
+    "kind": Key((str,), "grid", lambda v: v in DESIGN_KINDS, f"one of {', '.join(DESIGN_KINDS)}"),
+    "n": Key((int,), None, lambda v: v >= 1, "a positive integer"),
+    "seed": Key((int,), None, lambda v: v >= 0, "a non-negative integer"),
+}
+#: ``[save]``: what each member keeps.
+SAVE_KEYS: dict[str, Key] = {
+    "time_courses": Key((bool,), False, None, "true or false"),
+    "dt": Key(_NUMBER, 1e-3, lambda v: math.isfinite(v) and v > 0, "> 0 s"),
+}
+_TOP_KEYS = set(TOP_KEYS)
+
+
+def _read_table(data: Mapping[str, Any], keys: Mapping[str, Key], where: str) -> dict[str, Any]:
+    """``data`` checked against its declared ``keys``: unknown keys, types and rules, defaults
+    filled in.  ``where`` starts each error ("spec.toml: [design]")."""
+    unknown = sorted(set(data) - set(keys))
+    if unknown:
+        raise InputError(f"{where} unknown key {unknown[0]!r} (known: {', '.join(keys)})")
+    out = {}
+    for name, key in keys.items():
+        if name not in data:
+            out[name] = key.default
+            continue
+        value = data[name]
+        typed = isinstance(value, key.types) and not (isinstance(value, bool) and bool not in key.types)
+        if not typed or (key.rule is not None and not key.rule(value)):
+            if key.types == (dict,):
+                raise InputError(f"{where} {name} must be a table ([{name}])")
+            if not key.must:
+                raise InputError(f"{where} {name}: expected {' or '.join(t.__name__ for t in key.types)}, got {value!r}")
+            shown = f"{value:g}" if typed and isinstance(value, float) else repr(value)
+            raise InputError(f"{where} {name} must be {key.must}, got {shown}")
+        out[name] = float(value) if key.types == _NUMBER else value
+    return out
+
+
 def parse_spec(text: str, where: str = "spec", base_dir: Path | None = None, design_required: bool = True) -> SweepSpec:
-    """Parse and check the TOML text of a sweep spec; errors name ``where`` and the key."""
+    """Parse and check the TOML text of a sweep spec; errors name ``where`` and the key.
+
+    Parameters
+    ----------
+    text : str
+        The spec (TOML, docs/sweeps.md).
+    where : str
+        The spec's name in error messages (its file).
+    base_dir : Path, optional
+        Folder that relative ``stimulus_file``, ``controller`` and ``load`` paths start from.
+    design_required : bool
+        False: ``[design]`` may leave ``n`` out (``sensitivity`` makes its own design).
+
+    Returns
+    -------
+    SweepSpec
+    """
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
@@ -303,165 +387,151 @@ def parse_spec(text: str, where: str = "spec", base_dir: Path | None = None, des
     for table in ("design", "factors", "set", "save"):
         if table in data and not isinstance(data[table], dict):
             raise InputError(f"{where}: {table} must be a table ([{table}])")
-
-    # stimulus, or a closed-loop controller
-    has_inline, has_file = "stimulus" in data, "stimulus_file" in data
-    controller, load = _closed_loop_inputs(data, where, base_dir)
-    if controller is not None and (has_inline or has_file):
-        raise InputError(f"{where}: give a stimulus or a controller, not both (a controller makes its own stimulus from the state)")
-    if controller is None and has_inline == has_file:
-        raise InputError(f"{where}: give exactly one of stimulus (inline pulses), stimulus_file or controller")
-    template = stimulus = None
-    fields: dict[str, str] = {}
-    if controller is not None:
-        pass
-    elif has_inline:
-        template = data["stimulus"]
-        if not isinstance(template, str):
-            raise InputError(f"{where}: stimulus must be a string like 'i2=20@0-5;i1i3=20@{{onset_s}}-8.5'")
-        fields = _template_fields(template, where)
-    else:
-        name = data["stimulus_file"]
-        if not isinstance(name, str):
-            raise InputError(f"{where}: stimulus_file must be a path (string)")
-        file = Path(name)
-        if not file.is_absolute() and base_dir is not None:
-            file = base_dir / file
-        try:
-            stimulus = read_stimulus_csv(file)
-        except InputError as exc:
-            raise InputError(f"{where}: stimulus_file: {exc}") from None
-
-    duration = data.get("duration_s")
-    if duration is not None:
-        duration = _number(duration, f"{where}: duration_s")
-        if duration <= 0:
-            raise InputError(f"{where}: duration_s must be > 0 s, got {duration:g}")
-    form = data.get("form", "quasi-static")
-    if form not in FORMS:
-        raise InputError(f"{where}: form must be one of {', '.join(FORMS)}, got {form!r}")
+    controller, load, template, stimulus, fields = _stimulus_inputs(data, where, base_dir)
+    top = _read_table({k: v for k, v in data.items() if k in ("duration_s", "form")}, TOP_KEYS, f"{where}:")
+    duration, form = top["duration_s"], top["form"]
     if controller is not None:
         if duration is None:
             raise InputError(f"{where}: a closed-loop sweep needs duration_s (a controller runs until stopped)")
         if form != "quasi-static":
             raise InputError(f"{where}: a closed-loop controller runs the quasi-static form only; remove form = {form!r}")
-
-    # [set]: fixed parameter changes applied to every member
-    fixed: dict[str, float] = {}
-    for name, value in data.get("set", {}).items():
-        if name not in SPECS:
-            raise InputError(f"{where}: [set] {_unknown(name)}")
-        fixed[name] = SPECS[name].check(_number(value, f"{where}: [set] {name}"), where=f"{where}: [set] ")
-
-    # [factors]
-    raw = data.get("factors", {})
-    if not raw:
-        raise InputError(f"{where}: [factors] is empty: give at least one parameter or stimulus placeholder")
-    factors = []
-    for name, value in _factor_items(raw):
-        key = f"{where}: [factors] {name}"
-        if name.startswith(THRESHOLD_PREFIX):
-            if controller is None:
-                raise InputError(f"{key}: a controller threshold needs controller = NAME (e.g. 'reduced-swallow') at the top of the spec")
-            comparator = name[len(THRESHOLD_PREFIX):]
-            names = [c.name for c in controller.comparators]
-            if comparator not in names:
-                raise InputError(f"{key}: controller {controller.name} has no comparator {comparator!r} (thresholds: "
-                                 f"{', '.join(THRESHOLD_PREFIX + c for c in names)})")
-            from ..control.spec import SIGNALS
-
-            kind, unit = "threshold", SIGNALS[controller.comparator(comparator).signal][1]
-        elif name in fields:
-            kind, unit = "placeholder", fields[name]
-        elif name in SPECS:
-            kind, unit = "parameter", SPECS[name].unit
-            if name in fixed:
-                raise InputError(f"{key}: also fixed in [set]; keep one")
-        else:
-            hint = _unknown(name)
-            if template is not None:
-                hint += f"; the stimulus's placeholders are {', '.join(fields) or 'none'}"
-            if controller is not None:
-                hint += f"; the controller's thresholds are {', '.join(THRESHOLD_PREFIX + c.name for c in controller.comparators)}"
-            raise InputError(f"{key}: not a parameter or a stimulus placeholder: {hint}")
-        if isinstance(value, dict):
-            if set(value) != {"values"}:
-                raise InputError(f"{key}: a table factor takes only values = [...]")
-            values = value["values"]
-            if not isinstance(values, list) or not values:
-                raise InputError(f"{key}: values must be a non-empty list of numbers")
-            values = tuple(_number(v, f"{key}: values") for v in values)
-            if len(set(values)) != len(values):
-                raise InputError(f"{key}: values has duplicates")
-            checks = values
-            factor = Factor(name, kind, unit, values=values)
-        elif isinstance(value, list) and len(value) == 2:
-            low, high = (_number(v, key) for v in value)
-            if not low < high:
-                raise InputError(f"{key}: range [{low:g}, {high:g}] is empty; need low < high")
-            checks = (low, high)
-            factor = Factor(name, kind, unit, low=low, high=high)
-        else:
-            raise InputError(f"{key}: expected [low, high] or {{ values = [...] }}, got {value!r}")
-        for v in checks:
-            if kind == "parameter":
-                SPECS[name].check(v, where=f"{key}: ")
-            elif kind == "threshold":
-                pass  # any finite value (checked above) is a threshold
-            elif v < 0:
-                raise InputError(f"{key}: {v:g} {unit} is negative (stimulus {'frequencies' if unit == 'Hz' else 'times'} are >= 0)")
-        factors.append(factor)
-    missing = [name for name in fields if name not in raw]
-    if missing:
-        raise InputError(f"{where}: stimulus placeholder {{{missing[0]}}} has no entry in [factors]")
-
-    # [design]
-    design = data.get("design", {})
-    bad = sorted(set(design) - {"kind", "n", "seed"})
-    if bad:
-        raise InputError(f"{where}: [design] unknown key {bad[0]!r} (known: kind, n, seed)")
-    kind = design.get("kind", "grid")
-    if kind not in DESIGN_KINDS:
-        raise InputError(f"{where}: [design] kind must be one of {', '.join(DESIGN_KINDS)}, got {kind!r}")
-    n = design.get("n", 1 if all(f.values is not None for f in factors) else None if design_required else 2)
-    if n is None:
-        raise InputError(f"{where}: [design] n is missing (members, or points per factor for a grid)")
-    if isinstance(n, bool) or not isinstance(n, int) or n < 1:
-        raise InputError(f"{where}: [design] n must be a positive integer, got {n!r}")
-    if kind == "grid" and n < 2 and any(f.values is None for f in factors):
-        raise InputError(f"{where}: [design] a grid needs n >= 2 points per range factor, got {n}")
-    if kind == "sobol" and n & (n - 1):
-        raise InputError(f"{where}: [design] a Sobol design needs n a power of 2 (its balance properties), got {n}; use {1 << n.bit_length()}")
-    seed = design.get("seed")
-    if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int) or seed < 0):
-        raise InputError(f"{where}: [design] seed must be a non-negative integer, got {seed!r}")
-    if kind != "grid" and seed is None:
-        raise InputError(f"{where}: [design] a {kind} design needs a seed (so a rerun makes the same members)")
-
-    # [save]
-    save = data.get("save", {})
-    bad = sorted(set(save) - {"time_courses", "dt"})
-    if bad:
-        raise InputError(f"{where}: [save] unknown key {bad[0]!r} (known: time_courses, dt)")
-    time_courses = save.get("time_courses", False)
-    if not isinstance(time_courses, bool):
-        raise InputError(f"{where}: [save] time_courses must be true or false")
-    dt = _number(save.get("dt", 1e-3), f"{where}: [save] dt")
-    if dt <= 0:
-        raise InputError(f"{where}: [save] dt must be > 0 s, got {dt:g}")
-    if controller is not None and time_courses:
+    fixed = _fixed_parameters(data.get("set", {}), where)
+    factors = _factors(data.get("factors", {}), where, fields, fixed, template, controller)
+    kind, n, seed = _design(data.get("design", {}), where, factors, design_required)
+    save = _read_table(data.get("save", {}), SAVE_KEYS, f"{where}: [save]")
+    if controller is not None and save["time_courses"]:
         raise InputError(f"{where}: [save] time_courses is not available for a closed-loop sweep (summary outputs only); "
                          "run `buccalmass simulate --controller` for one member's time courses")
-
     spec = SweepSpec(
         factors=tuple(factors), design=kind, n=n, seed=seed, form=form, stimulus_template=template,
-        stimulus=stimulus, duration_s=duration, fixed=fixed, time_courses=time_courses, dt=dt,
+        stimulus=stimulus, duration_s=duration, fixed=fixed, time_courses=save["time_courses"], dt=save["dt"],
         where=where, source_text=text, controller=controller, load=load,
     )
     if spec.n_members > MAX_MEMBERS:
         raise InputError(f"{where}: the design has {spec.n_members:,} members (limit {MAX_MEMBERS:,}); lower n")
     check_members(spec)
     return spec
+
+
+def _stimulus_inputs(data: Mapping[str, Any], where: str, base_dir: Path | None):
+    """(controller, load, template, stimulus, placeholder units) of a spec: exactly one of an
+    inline ``stimulus`` (a template with ``{placeholders}``), a ``stimulus_file`` or a ``controller``."""
+    has_inline, has_file = "stimulus" in data, "stimulus_file" in data
+    controller, load = _closed_loop_inputs(data, where, base_dir)
+    if controller is not None and (has_inline or has_file):
+        raise InputError(f"{where}: give a stimulus or a controller, not both (a controller makes its own stimulus from the state)")
+    if controller is None and has_inline == has_file:
+        raise InputError(f"{where}: give exactly one of stimulus (inline pulses), stimulus_file or controller")
+    if controller is not None:
+        return controller, load, None, None, {}
+    given = _read_table({k: data[k] for k in ("stimulus", "stimulus_file") if k in data}, TOP_KEYS, f"{where}:")
+    if has_inline:
+        return None, None, given["stimulus"], None, _template_fields(given["stimulus"], where)
+    file = Path(given["stimulus_file"])
+    if not file.is_absolute() and base_dir is not None:
+        file = base_dir / file
+    try:
+        return None, None, None, read_stimulus_csv(file), {}
+    except InputError as exc:
+        raise InputError(f"{where}: stimulus_file: {exc}") from None
+
+
+def _fixed_parameters(raw: Mapping[str, Any], where: str) -> dict[str, float]:
+    """``[set]``: parameter changes applied to every member, each checked against its range [SI units]."""
+    fixed: dict[str, float] = {}
+    for name, value in raw.items():
+        if name not in SPECS:
+            raise InputError(f"{where}: [set] {_unknown(name)}")
+        fixed[name] = SPECS[name].check(_number(value, f"{where}: [set] {name}"), where=f"{where}: [set] ")
+    return fixed
+
+
+def _factor_kind(name: str, key: str, fields, fixed, template, controller) -> tuple[str, str]:
+    """(kind, unit) of the factor ``name``: a controller threshold, a stimulus placeholder or a parameter."""
+    if name.startswith(THRESHOLD_PREFIX):
+        if controller is None:
+            raise InputError(f"{key}: a controller threshold needs controller = NAME (e.g. 'reduced-swallow') at the top of the spec")
+        comparator = name[len(THRESHOLD_PREFIX):]
+        names = [c.name for c in controller.comparators]
+        if comparator not in names:
+            raise InputError(f"{key}: controller {controller.name} has no comparator {comparator!r} (thresholds: "
+                             f"{', '.join(THRESHOLD_PREFIX + c for c in names)})")
+        from ..control.spec import SIGNALS
+
+        return "threshold", SIGNALS[controller.comparator(comparator).signal][1]
+    if name in fields:
+        return "placeholder", fields[name]
+    if name in SPECS:
+        if name in fixed:
+            raise InputError(f"{key}: also fixed in [set]; keep one")
+        return "parameter", SPECS[name].unit
+    hint = _unknown(name)
+    if template is not None:
+        hint += f"; the stimulus's placeholders are {', '.join(fields) or 'none'}"
+    if controller is not None:
+        hint += f"; the controller's thresholds are {', '.join(THRESHOLD_PREFIX + c.name for c in controller.comparators)}"
+    raise InputError(f"{key}: not a parameter or a stimulus placeholder: {hint}")
+
+
+def _factor(name: str, kind: str, unit: str, value: Any, key: str) -> Factor:
+    """One ``[factors]`` entry: a range ``[low, high]`` or ``{ values = [...] }``, each value
+    within its allowed range (a parameter's bounds; stimulus frequencies and times >= 0)."""
+    if isinstance(value, dict):
+        if set(value) != {"values"}:
+            raise InputError(f"{key}: a table factor takes only values = [...]")
+        values = value["values"]
+        if not isinstance(values, list) or not values:
+            raise InputError(f"{key}: values must be a non-empty list of numbers")
+        values = tuple(_number(v, f"{key}: values") for v in values)
+        if len(set(values)) != len(values):
+            raise InputError(f"{key}: values has duplicates")
+        factor, checks = Factor(name, kind, unit, values=values), values
+    elif isinstance(value, list) and len(value) == 2:
+        low, high = (_number(v, key) for v in value)
+        if not low < high:
+            raise InputError(f"{key}: range [{low:g}, {high:g}] is empty; need low < high")
+        factor, checks = Factor(name, kind, unit, low=low, high=high), (low, high)
+    else:
+        raise InputError(f"{key}: expected [low, high] or {{ values = [...] }}, got {value!r}")
+    for v in checks:
+        if kind == "parameter":
+            SPECS[name].check(v, where=f"{key}: ")
+        elif kind == "placeholder" and v < 0:
+            raise InputError(f"{key}: {v:g} {unit} is negative (stimulus {'frequencies' if unit == 'Hz' else 'times'} are >= 0)")
+    return factor
+
+
+def _factors(raw: Mapping[str, Any], where: str, fields, fixed, template, controller) -> list[Factor]:
+    """``[factors]``: at least one, each a parameter, a placeholder of the stimulus or a threshold;
+    every placeholder of the stimulus has one."""
+    if not raw:
+        raise InputError(f"{where}: [factors] is empty: give at least one parameter or stimulus placeholder")
+    factors = []
+    for name, value in _factor_items(raw):
+        key = f"{where}: [factors] {name}"
+        kind, unit = _factor_kind(name, key, fields, fixed, template, controller)
+        factors.append(_factor(name, kind, unit, value, key))
+    missing = [name for name in fields if name not in raw]
+    if missing:
+        raise InputError(f"{where}: stimulus placeholder {{{missing[0]}}} has no entry in [factors]")
+    return factors
+
+
+def _design(raw: Mapping[str, Any], where: str, factors: list[Factor], design_required: bool) -> tuple[str, int, int | None]:
+    """``[design]`` → (kind, n, seed), with the rules that tie them to each other and to the factors."""
+    design = _read_table(raw, DESIGN_KEYS, f"{where}: [design]")
+    kind, n, seed = design["kind"], design["n"], design["seed"]
+    if n is None:
+        n = 1 if all(f.values is not None for f in factors) else None if design_required else 2
+    if n is None:
+        raise InputError(f"{where}: [design] n is missing (members, or points per factor for a grid)")
+    if kind == "grid" and n < 2 and any(f.values is None for f in factors):
+        raise InputError(f"{where}: [design] a grid needs n >= 2 points per range factor, got {n}")
+    if kind == "sobol" and n & (n - 1):
+        raise InputError(f"{where}: [design] a Sobol design needs n a power of 2 (its balance properties), got {n}; use {1 << n.bit_length()}")
+    if kind != "grid" and seed is None:
+        raise InputError(f"{where}: [design] a {kind} design needs a seed (so a rerun makes the same members)")
+    return kind, n, seed
 
 
 def check_members(spec: SweepSpec) -> None:

@@ -35,8 +35,10 @@ def test_printed_differs_only_where_documented():
     ],
 )
 def test_bad_assignments(text, message):
+    from buccalmass.cli import parse_set
+
     with pytest.raises(InputError, match=message):
-        Parameters.default().with_assignments([text])
+        parse_set([text])
 
 
 def test_replace_is_a_validated_copy():

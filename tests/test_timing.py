@@ -47,14 +47,19 @@ def test_boundary_agrees_with_basin_prediction(small_map):
     assert small_map.attrs["boundary_bracketed_fraction"] >= 0.75
 
 
-def test_write_png_and_netcdf(small_map, tmp_path):
-    from buccalmass.plotting.timing import write_timing_map
+def test_plot_returns_a_figure_and_writes_nothing(small_map, tmp_path, monkeypatch):
+    import io
 
-    paths = write_timing_map(small_map, tmp_path / "out")
-    assert paths["png"].read_bytes()[:4] == b"\x89PNG"
-    back = xr.open_dataset(paths["netcdf"])
-    np.testing.assert_allclose(back["peak_protraction_bml"].values, small_map["peak_protraction_bml"].values)
-    assert not list((tmp_path / "out").glob("*.part"))
+    from matplotlib.figure import Figure
+
+    from buccalmass.plotting.timing import plot_timing_map
+
+    monkeypatch.chdir(tmp_path)
+    fig = plot_timing_map(small_map)
+    assert isinstance(fig, Figure) and not list(tmp_path.iterdir())
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png")
+    assert buf.getvalue()[:4] == b"\x89PNG"
 
 
 @pytest.mark.parametrize("bad", [0, 1, (0, 5), (5,), "40", 4.5, None, True])
@@ -91,3 +96,14 @@ def test_basin_table_computes_only_the_nodes_it_needs_and_the_same_values(monkey
     want = ((1 - fu) * (1 - fv) * full[i, j] + fu * (1 - fv) * full[i + 1, j]
             + (1 - fu) * fv * full[i, j + 1] + fu * fv * full[i + 1, j + 1])
     np.testing.assert_array_equal(got, want)
+
+
+def test_the_command_writes_the_png_and_the_netcdf(tmp_path, capsys):
+    from cli_helpers import run_cli
+
+    code, out, err = run_cli(["timing-map", "--grid", "2", "--out", str(tmp_path / "tm")], capsys)
+    assert code == 0, err
+    assert (tmp_path / "tm" / "timing_map.png").read_bytes()[:4] == b"\x89PNG"
+    back = xr.open_dataset(tmp_path / "tm" / "timing_map.nc")
+    assert back["peak_protraction_bml"].shape == (2, 2) and "timing_map.png, timing_map.nc" in out
+    assert sorted(p.name for p in (tmp_path / "tm").iterdir()) == ["timing_map.nc", "timing_map.png"]

@@ -47,13 +47,42 @@ def _root(
 EXIT_USER_ERROR = 2
 
 
+def parse_set(assignments: List[str]) -> dict:
+    """The ``--set NAME=VALUE`` options as ``{name: value}`` [SI units], each name known and each
+    value within its allowed range (:data:`buccalmass.params.SPECS`).
+
+    Parameters
+    ----------
+    assignments : list of str
+        ``NAME=VALUE`` texts, in the order given (a later one wins).
+
+    Returns
+    -------
+    dict
+        ``{name: value}`` [the parameter's SI unit].
+    """
+    from .params import SPECS, _unknown
+
+    changes: dict = {}
+    for text in assignments:
+        name, sep, value = text.partition("=")
+        name = name.strip()
+        if not sep or not name:
+            raise InputError(f"--set {text!r}: expected NAME=VALUE")
+        if name not in SPECS:
+            raise InputError(_unknown(name, prefix="--set "))
+        changes[name] = SPECS[name].check(value.strip(), where="--set ")
+    return changes
+
+
 def _params(set_values: Optional[List[str]], params_file: Optional[Path]):
+    """The defaults, then ``--params FILE``'s overrides, then the ``--set`` options."""
     from .params import Parameters
 
     params = Parameters.default()
     if params_file is not None:
         params = Parameters.from_file(params_file, params)
-    return params.with_assignments(set_values or [])
+    return params.replace(**parse_set(set_values or []))
 
 
 def _check_out(path: Path, suffixes: tuple[str, ...], option: str = "--out", inputs: tuple = ()) -> None:
@@ -347,9 +376,8 @@ def timing_map(
 ) -> None:
     """Peak protraction over I1/I3 onset delay x I1/I3 frequency, with the bite/swallow boundary."""
     from .analysis.timing import timing_map as compute
-    from .plotting.timing import write_timing_map
-
-    from .io import atomic_directory, check_writable
+    from .io import atomic_directory, atomic_path, check_writable
+    from .plotting.timing import plot_timing_map
     from .provenance import provenance, provenance_attrs
 
     check_writable(out, directory=True)
@@ -364,10 +392,14 @@ def timing_map(
     with _compile_notice(), progress_bar("timing map", delay_s=0.0) as progress:
         ds = compute(shape[0] if len(shape) == 1 else shape, params, progress=progress)
     ds.attrs.update(provenance_attrs(provenance(params)))
-    with atomic_directory(out) as tmp:
-        files = write_timing_map(ds, tmp)
+    figure = plot_timing_map(ds)
+    with atomic_directory(out) as folder:
+        with atomic_path(folder / "timing_map.png") as tmp:
+            figure.savefig(tmp, format="png", dpi=120)
+        with atomic_path(folder / "timing_map.nc") as tmp:
+            ds.to_netcdf(tmp)
     grid_text = " x ".join(str(n) for n in ds.sizes.values()) + f" grid over {', '.join(map(str, ds.sizes))}"
-    typer.echo(f"{out}/: {', '.join(Path(f).name for f in files.values())} ({grid_text})")
+    typer.echo(f"{out}/: timing_map.png, timing_map.nc ({grid_text})")
 
 
 @app.command()

@@ -152,19 +152,6 @@ class Parameters:
             v[_INDEX[name]] = SPECS[name].check(value)
         return Parameters(v, self.label if not changes else f"{self.label}+modified")
 
-    def with_assignments(self, assignments: list[str]) -> "Parameters":
-        """Apply ``NAME=VALUE`` strings (the CLI's ``--set``)."""
-        changes: dict[str, Any] = {}
-        for text in assignments:
-            name, sep, value = text.partition("=")
-            name = name.strip()
-            if not sep or not name:
-                raise InputError(f"--set {text!r}: expected NAME=VALUE")
-            if name not in SPECS:
-                raise InputError(_unknown(name, prefix="--set "))
-            changes[name] = SPECS[name].check(value.strip(), where="--set ")
-        return self.replace(**changes)
-
     def as_dict(self) -> dict[str, float]:
         """``{name: value}`` in SI units."""
         return {n: float(x) for n, x in zip(PARAMETER_NAMES, self.values)}

@@ -1,15 +1,12 @@
-"""The I1/I3 timing map: figure and files.
+"""The I1/I3 timing map's figure.
 
 :func:`plot_timing_map` draws :func:`buccalmass.analysis.timing.timing_map`'s
 peak protraction over onset delay x frequency with the bite/swallow boundary
 (simulated, solid) and the basin-boundary predictions (dashed: at I1/I3's first
-activation; dotted: at the fold).  :func:`write_timing_map` writes
-``timing_map.png`` and ``timing_map.nc`` atomically.
+activation; dotted: at the fold), and returns the figure; the command line writes it.
 """
 
 from __future__ import annotations
-
-from pathlib import Path
 
 import matplotlib
 
@@ -17,13 +14,23 @@ matplotlib.use("Agg")
 import numpy as np  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
-from ..io import atomic_path  # noqa: E402
-
-__all__ = ["plot_timing_map", "write_timing_map"]
+__all__ = ["plot_timing_map"]
 
 
 def plot_timing_map(ds) -> Figure:
-    """Peak protraction [BML] over I1/I3 onset delay [s] x frequency [Hz]."""
+    """Peak protraction [BML] over I1/I3 onset delay [s] x frequency [Hz], with the boundaries.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        :func:`buccalmass.analysis.timing.timing_map`'s result: ``peak_protraction_bml`` [BML],
+        ``bite_sized`` and ``predicted_bite_sized`` [-] over ``delay_s`` [s] x ``i1i3_hz`` [Hz].
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The map (8 x 5.2 in), not yet saved.
+    """
     fig = Figure(figsize=(8, 5.2), layout="constrained")
     ax = fig.subplots()
     d, f = ds["delay_s"].values, ds["i1i3_hz"].values
@@ -55,21 +62,3 @@ def plot_timing_map(ds) -> Figure:
             f"prediction agreement {100 * ds.attrs['prediction_agreement']:.0f}% of cells",
             transform=ax.transAxes, color="white", fontsize=8, va="top")
     return fig
-
-
-def write_timing_map(ds, out_dir) -> dict:
-    """Write ``timing_map.png`` and ``timing_map.nc`` into ``out_dir`` atomically.
-
-    Returns
-    -------
-    dict
-        {"png": Path, "netcdf": Path}.
-    """
-    out = Path(out_dir)
-    png, nc = out / "timing_map.png", out / "timing_map.nc"
-    fig = plot_timing_map(ds)
-    with atomic_path(png) as tmp:
-        fig.savefig(tmp, format="png", dpi=120)
-    with atomic_path(nc) as tmp:
-        ds.to_netcdf(tmp)
-    return {"png": png, "netcdf": nc}

@@ -98,3 +98,39 @@ def test_a_list_factor_is_refused(tmp_path, capsys):
     with pytest.raises(SystemExit):
         main(["sensitivity", str(spec), "--out", str(tmp_path / "out")])
     assert "needs a range" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("method", ["sobol", "morris"])
+def test_indices_of_an_additive_function_are_its_variance_shares(method):
+    """Fast, no model run: the sampling and the analysis of buccalmass.sweeps.sensitivity on
+    y = 4 u1 + 2 u2 + 0 u3, each u uniform on [0, 1] (the factors' ranges mapped to [0, 1]).
+
+    Independent derivation: Var(a u) = a^2 / 12, so the first-order and total Sobol' indices are
+    a_i^2 / sum(a^2) = 16/20, 4/20, 0 (an additive function: S1 = ST); Morris's elementary
+    effects of a linear function are its slopes over the range, |a_i|, exactly."""
+    import numpy as np
+    import xarray as xr
+
+    from buccalmass.sweeps.sensitivity import OUTPUTS, analyze, check_for_sensitivity, sample
+    from buccalmass.sweeps.spec import parse_spec
+
+    spec = parse_spec(SPEC, design_required=False)  # as `sensitivity` reads it
+    spec = check_for_sensitivity(spec, method, 1024 if method == "sobol" else 16)
+    x = sample(spec)
+    u = np.column_stack([(x[:, i] - f.low) / (f.high - f.low) for i, f in enumerate(spec.factors)])
+    y = 4 * u[:, 0] + 2 * u[:, 1] + 0 * u[:, 2]
+    data = {f.name: ("member", x[:, i]) for i, f in enumerate(spec.factors)}
+    data.update({name: ("member", np.zeros(len(y))) for name in OUTPUTS})
+    data["peak_protraction_bml"] = ("member", y)
+    result = analyze(spec, xr.Dataset(data))
+    assert set(result["indices"]) == {"peak_protraction_bml"}  # the other outputs are constant: skipped
+    table = result["indices"]["peak_protraction_bml"]
+    names = spec.factor_names  # i2_max_force, activation_time_constant, i1i3_activation_b
+    if method == "sobol":
+        for name, share in zip(names, (0.8, 0.2, 0.0)):
+            for key in ("S1", "ST"):
+                assert abs(table[name][key] - share) <= max(table[name][f"{key}_conf"], 0.02), (name, key, table[name])
+    else:
+        for name, slope in zip(names, (4.0, 2.0, 0.0)):
+            assert table[name]["mu_star"] == pytest.approx(slope, abs=1e-9), (name, table[name])
+            assert table[name]["sigma"] == pytest.approx(0.0, abs=1e-9)  # linear: every effect the same

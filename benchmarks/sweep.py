@@ -1,6 +1,6 @@
-"""Throughput of ``buccalmass sweep`` (LocalCluster -> Zarr) against the in-process solver (issue 10).
+"""Throughput of ``buccalmass sweep`` (LocalCluster -> Zarr) against the in-process solver.
 
-Run ``python benchmarks/sweep.py`` (``--members 100000`` for the large case,
+Run ``python benchmarks/sweep.py`` (100,000 members by default, ``--members 20000`` for a quicker look,
 ``--chunk-sizes 256,1024,4096`` to compare task sizes); prints one JSON object.  Both
 sides are measured in this run, on this machine, on the same members: a Latin hypercube of
 I2's strength F_oI2 in [0.18, 0.30] N, the hinge's A_2 in [19.2, 28.8] N/m and I1/I3's onset
@@ -20,7 +20,8 @@ in [1, 5] s, 8.5-s bites (I2 20 Hz 0-5 s, I1/I3 20 Hz from the onset to 8.5 s), 
 * ``cluster_ready_s``, ``tasks_s``, ``shutdown_s``: the command's own phases (start to workers
   ready with the engine loaded, the tasks, closing the cluster); ``tasks_members_per_s``: members
   over ``tasks_s`` (the steady state);
-* ``ratio`` = sweep / in-process (the issue asks >= 0.7 on 2 cores), ``ratio_run`` and
+* ``ratio`` = sweep / in-process (what counts: >= 0.9 at 100,000 members, and ``cluster_ready_s``
+  <= 3 s, on 2 idle cores), ``ratio_run`` and
   ``ratio_tasks`` likewise.  The load of a shared machine changes during a run, so the sweep
   is run ``--repeat`` times (default 3), each between two in-process references
   (``inprocess_members_per_s_each``), and compared with the mean of its two neighbours;
@@ -144,7 +145,7 @@ def sweep(spec_path: Path, store: Path, members: int, chunk_size: int | None) ->
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--members", type=int, default=20_000)
+    ap.add_argument("--members", type=int, default=100_000)
     ap.add_argument("--chunk-sizes", default="", help="comma-separated task sizes to compare (default: the command's choice)")
     ap.add_argument("--repeat", type=int, default=3, help="sweeps to run, each between two in-process references (default 3; the median ratio is reported)")
     ap.add_argument("--task-cost", default="", help="comma-separated task sizes whose fixed cost to measure in-process (e.g. 64,256,1024,4096), then stop")

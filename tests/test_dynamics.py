@@ -133,7 +133,7 @@ def _states(st):
 
 # hypothesis is imported inside the two property tests: importing it (1.3 s, its modules
 # assertion-rewritten by pytest) at the top made every xdist worker pay for it while
-# collecting; now only the worker that runs them does (docs/performance.md, "Third pass")
+# collecting; now only the worker that runs them does (CHANGELOG.md, "Third pass")
 
 
 def test_quasi_static_velocity_is_the_filippov_force_balance(params):

@@ -14,7 +14,7 @@ Why not ``prange`` (numba's parfors): compiling a parfor (its passes and its guf
 cost 1.5-4.3 s per kernel on a cold start, for a loop of one line; the four kernels took
 about 7 s of CPU more than their serial versions (one cold process each, 2 cores:
 the closed-loop kernel 23.1 s -> 18.0 s, the open loop 15.8 s -> 14.0 s;
-docs/performance.md, "Fourth pass").  Threads from :mod:`concurrent.futures` run the same
+CHANGELOG.md, "Fourth pass").  Threads from :mod:`concurrent.futures` run the same
 machine code with the GIL released.
 """
 

@@ -1,4 +1,4 @@
-"""Closed-loop runs (issue 14): time courses with the controller's drive and events, and the x_on sweep.
+"""Closed-loop runs: time courses with the controller's drive and events, and the x_on sweep.
 
 Plots compute no physics: they take :func:`buccalmass.control.simulate_closed_loop` results.
 """

@@ -28,7 +28,7 @@ MULTIPROCESSING_METHOD = "forkserver"
 #: Modules the fork server imports before forking workers; :mod:`.forkserver` first, since it
 #: sets numba's thread count and threading layer before numba is imported.  Not xarray (nor
 #: pandas, nor the dask.array an xarray Dataset imports): the workers' solver returns plain
-#: arrays and the store's skeleton is written with Zarr (docs/sweeps.md, "Start-up, sixth pass").
+#: arrays and the store's skeleton is written with Zarr (CHANGELOG.md, "Start-up, sixth pass").
 FORKSERVER_PRELOAD = ("buccalmass.sweeps.forkserver", "distributed", "zarr")
 #: Set in the environment of the local cluster's workers (:func:`local_cluster`).
 LOCAL_WORKER_ENV = "BUCCALMASS_LOCAL_WORKER"
@@ -127,7 +127,7 @@ def start_fork_server_early(argv) -> bool:
 
     Parsing the command line (the typer app, its click commands and their options) takes about
     0.4 s of the command's start, and the server's preload (about 2 s) is the longest step
-    before the workers can take tasks (docs/sweeps.md, "Start-up, sixth pass").  The command
+    before the workers can take tasks (CHANGELOG.md, "Start-up, sixth pass").  The command
     checks its arguments as always; if it then ends without starting the local cluster (bad
     input, Ctrl-C, an existing store), :func:`_stop_unused_fork_server` ends the server at exit
     rather than leave it finishing its preload.
@@ -183,7 +183,7 @@ def _skip_dask_preload_list() -> None:
     server, and hands it to ``set_forkserver_preload``, where it does nothing once the server is
     running.  Pandas alone is about 0.2 s of CPU on the 2-core machine (0.6-0.7 s of wall time
     at the start of a sweep, sharing the process with the design's imports), spent while the
-    scheduler and the nannies waited (docs/sweeps.md, "Start-up, fifth pass").  Dask keeps the
+    scheduler and the nannies waited (CHANGELOG.md, "Start-up, fifth pass").  Dask keeps the
     "done" flag in a module attribute; if a later Dask renames it, this does nothing and Dask
     imports them again.
     """

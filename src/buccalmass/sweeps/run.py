@@ -153,7 +153,7 @@ def solve_members(stimuli, params, duration: float, dt: float, form: str, time_c
     from ..analysis.equilibria import end_attractors
     from ..solve import SaveAt, simulate
 
-    # plain arrays, not a Dataset: a worker process never imports xarray (docs/sweeps.md, "Start-up")
+    # plain arrays, not a Dataset: a worker process never imports xarray (docs/sweeps.md, "Throughput")
     res = simulate(stimuli, params, form=form, save=SaveAt(dt=dt, summary_only=not time_courses), duration=duration,
                    on_failure="status", output="arrays")
     out = {name: res[name] for name in st.OUTPUTS if name not in st.END_EQUILIBRIUM}  # status, message: object (the schema's)

@@ -569,7 +569,7 @@ def design_table(spec: SweepSpec) -> dict[str, np.ndarray]:
     The Latin hypercube is these two NumPy lines, not :class:`scipy.stats.qmc.LatinHypercube`
     (the same construction): that class is reached only through all of ``scipy.stats``,
     1.3-1.7 s of CPU to import in the command's process, on the critical path of a sweep's
-    start on 2 cores (docs/sweeps.md, "Start-up, sixth pass").  Sobol' sequences need
+    start on 2 cores (CHANGELOG.md, "Start-up, sixth pass").  Sobol' sequences need
     SciPy's direction numbers and scrambling, and import it.
     """
     d = len(spec.factors)

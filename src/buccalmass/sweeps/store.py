@@ -124,7 +124,7 @@ def create_store(
     every output array is its metadata alone (read as its fill value until a task writes
     it).  Not through ``xarray.Dataset.to_zarr``: a sweep's worker never imports xarray,
     which with pandas and the dask.array its Dataset loads is about 1.2 s of CPU per process
-    on the 2-core machine (docs/sweeps.md, "Start-up, sixth pass").  A test checks the
+    on the 2-core machine (CHANGELOG.md, "Start-up, sixth pass").  A test checks the
     layout against the store xarray writes from the same Dataset.
     """
     import warnings

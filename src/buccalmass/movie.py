@@ -36,6 +36,22 @@ _RUN_VARIABLES = ("x_m", "x_bml", "act_i2", "act_i1i3", "f_i2_n", "f_i1i3_n", "f
 def frame_times(start_s: float, duration_s: float, fps: float, speed: float) -> np.ndarray:
     """Times shown by the frames [s]: round(duration fps / speed) frames, speed / fps apart.
 
+    Parameters
+    ----------
+    start_s : float
+        Time of the first frame [s].
+    duration_s : float
+        Model time the movie covers [s].
+    fps : float
+        Movie frames per second [1/s].
+    speed : float
+        Model seconds per movie second [-].
+
+    Returns
+    -------
+    numpy.ndarray
+        The frames' model times [s]; InputError if none, or more than :data:`MAX_FRAMES`.
+
     >>> frame_times(0.0, 2.0, 25, 1.0).size, float(frame_times(0.0, 2.0, 25, 2.0)[1])
     (50, 0.08)
     """
@@ -61,6 +77,16 @@ def reference_lines(params: Parameters) -> list[tuple[str, float, str]]:
 
     The I1/I3 transition (the ring plane, Fig 4e) and the equilibria at the paper's
     maximal activations (Fig 7b, c): I2 alone and I1/I3 alone.
+
+    Parameters
+    ----------
+    params : Parameters
+        The model's parameters [SI units].
+
+    Returns
+    -------
+    list of (str, float, str or tuple)
+        Label, displacement from rest [BML] and matplotlib line style of each line.
     """
     from .analysis.equilibria import equilibria_list, maximal_activations
     from .analysis.protocols import transition_bml
@@ -79,7 +105,19 @@ def reference_lines(params: Parameters) -> list[tuple[str, float, str]]:
 
 
 def load_run(path: str | Path) -> xr.Dataset:
-    """Read a run written by ``buccalmass simulate`` (``.nc`` or ``.csv``)."""
+    """Read a run written by ``buccalmass simulate`` (``.nc`` or ``.csv``).
+
+    Parameters
+    ----------
+    path : str or Path
+        The run's file.
+
+    Returns
+    -------
+    xarray.Dataset
+        Its time courses over ``time`` [s], in the units of :mod:`buccalmass.schema`; InputError
+        if the file is not such a run.
+    """
     path = Path(path)
     if not path.is_file():
         raise InputError(f"{path}: no such file")
@@ -113,7 +151,22 @@ def load_run(path: str | Path) -> xr.Dataset:
 def simulate_run(stimulus: Stimulus, params: Parameters, duration: float | None = None) -> xr.Dataset:
     """The run a movie shows: the quasi-static form, compiled solver, with the tolerance and
     sampling of ``buccalmass simulate --quasi-static`` (rtol 1e-7, 1 ms), so that a run file
-    written by that command and its stimulus give the same movie."""
+    written by that command and its stimulus give the same movie.
+
+    Parameters
+    ----------
+    stimulus : Stimulus
+        Stimulation frequencies over time [Hz].
+    params : Parameters
+        The model's parameters [SI units].
+    duration : float, optional
+        Length of the run [s]; default the stimulus's end.
+
+    Returns
+    -------
+    xarray.Dataset
+        :func:`buccalmass.solve.simulate`'s result, sampled every :data:`SIMULATE_DT_S` [s].
+    """
     from .solve import SaveAt, Tolerances, simulate
 
     return simulate(stimulus, params, form="quasi-static", tolerances=Tolerances(SIMULATE_RTOL), save=SaveAt(dt=SIMULATE_DT_S),
@@ -122,7 +175,23 @@ def simulate_run(stimulus: Stimulus, params: Parameters, duration: float | None 
 
 def movie_frames(run: xr.Dataset, params: Parameters, times: np.ndarray, *, references=(), title: str = "",
                  dpi: int = 80):
-    """Yield each frame as an (height, width, 3) uint8 array (:class:`~buccalmass.plotting.cutaway.MovieFrame`)."""
+    """Yield each frame as an (height, width, 3) uint8 array (:class:`~buccalmass.plotting.cutaway.MovieFrame`).
+
+    Parameters
+    ----------
+    run : xarray.Dataset
+        Time courses over ``time`` [s] (:func:`load_run`, :func:`simulate_run`).
+    params : Parameters
+        The run's parameters (geometry, equilibria) [SI units].
+    times : numpy.ndarray
+        Model times of the frames [s] (:func:`frame_times`).
+    references : sequence
+        Lines on the displacement trace (:func:`reference_lines`).
+    title : str
+        The movie's title.
+    dpi : int
+        Resolution [1/in]: 80 gives 1120 x 480 px.
+    """
     from .plotting.cutaway import CutawayGeometry, MovieFrame
 
     from .analysis.equilibria import equilibria_list

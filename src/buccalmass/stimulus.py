@@ -99,7 +99,18 @@ class Stimulus:
         return float(self.time_s[-1])
 
     def frequencies_at(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Frequencies in force at times ``t`` [s] → (I2 [Hz], I1/I3 [Hz])."""
+        """Frequencies in force at times ``t`` [s] → (I2 [Hz], I1/I3 [Hz]).
+
+        Parameters
+        ----------
+        t : array of float
+            Times [s].
+
+        Returns
+        -------
+        (numpy.ndarray, numpy.ndarray)
+            I2 and I1/I3 frequencies [Hz] at ``t`` (0 before the first breakpoint).
+        """
         t = np.asarray(t, dtype=float)
         k = np.searchsorted(self.time_s, t, side="right") - 1
         inside = k >= 0
@@ -222,6 +233,16 @@ def read_stimulus_csv(path: str | Path) -> Stimulus:
 
     Each row's frequencies hold until the next row's time.  Errors name the file,
     the column and the row (1-based, counting data rows).
+
+    Parameters
+    ----------
+    path : str or Path
+        The CSV file: ``time_s`` [s], ``i2_hz`` and ``i1i3_hz`` [Hz].
+
+    Returns
+    -------
+    Stimulus
+        The breakpoints, each value exactly as written (decimal text read with correct rounding).
     """
     import pandas as pd
 

@@ -126,9 +126,17 @@ def test_known_edges_still_close_their_cycle():
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name", sorted(MODULES))
-def test_each_module_imports_alone(name):
-    """A fresh interpreter imports the module by itself (no reliance on another module loaded first)."""
-    proc = subprocess.run([sys.executable, "-c", f"import {name}"], capture_output=True, text=True, timeout=300,
-                          env={**os.environ, "PYTHONPATH": str(ROOT.parent)})
-    assert proc.returncode == 0, proc.stderr.strip().splitlines()[-1:]
+def test_each_module_imports_alone():
+    """A fresh interpreter imports each module by itself (no reliance on another module loaded
+    first); two at a time (the machine's cores)."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    env = {**os.environ, "PYTHONPATH": str(ROOT.parent)}
+
+    def attempt(name):
+        proc = subprocess.run([sys.executable, "-c", f"import {name}"], capture_output=True, text=True, timeout=600, env=env)
+        return name, proc.returncode, (proc.stderr.strip().splitlines() or [""])[-1]
+
+    with ThreadPoolExecutor(2) as pool:
+        failed = [(name, last) for name, code, last in pool.map(attempt, sorted(MODULES)) if code != 0]
+    assert failed == []

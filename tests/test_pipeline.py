@@ -126,12 +126,13 @@ def test_energy_balance_along_a_run(params):
     s1 = np.array([maxwell_stiffness(xi - x0, 1.0, p) for xi in x])
     ds1 = p.hinge_c2 + 2.0 * p.hinge_c3 * (x - x0)  # d S1/dx of the protraction branch (S1 > 0 here)
     c = np.array([maxwell_damping(xi - x0, 1.0, p) for xi in x])
-    work = np.trapezoid(f_active * v, t)
+    trapezoid = getattr(np, "trapezoid", None) or np.trapz  # NumPy 2 renamed trapz; 1.26 is allowed
+    work = trapezoid(f_active * v, t)
     elastic_hinge = quad(lambda xi: hinge_elastic_force(xi - x0, 1.0, p), x[0], x[-1], epsabs=0, epsrel=1e-12, limit=200)[0]
     elastic_passive = -quad(lambda xi: passive(xi, 0.0, 0.0), x[0], x[-1], epsabs=0, epsrel=1e-12, limit=200)[0]
     elastic_maxwell = fm[-1] ** 2 / (2 * s1[-1]) - fm[0] ** 2 / (2 * s1[0])
-    dissipation = np.trapezoid(p.hinge_e1 * v**2 + fm**2 / c, t)
-    stiffness_work = np.trapezoid(fm**2 * ds1 * v / (2 * s1**2), t)
+    dissipation = trapezoid(p.hinge_e1 * v**2 + fm**2 / c, t)
+    stiffness_work = trapezoid(fm**2 * ds1 * v / (2 * s1**2), t)
     terms = [elastic_hinge, elastic_passive, elastic_maxwell, dissipation, stiffness_work]
     assert t[-1] - t[0] > 3.0 and work > 0
     assert abs(work - sum(terms)) < 1e-6 * sum(abs(x) for x in terms), (work, terms)

@@ -128,7 +128,9 @@ def load_run(path: str | Path) -> xr.Dataset:
         elif suffix == ".csv":
             import pandas as pd
 
-            frame = pd.read_csv(path, float_precision="round_trip")  # the run's values bit for bit
+            # the run's values bit for bit: pandas 3 parses exactly by default; before, only "round_trip" does
+            exact = {} if int(pd.__version__.split(".")[0]) >= 3 else {"float_precision": "round_trip"}
+            frame = pd.read_csv(path, **exact)
             if "time_s" not in frame.columns:
                 raise InputError(f"{path}: no column time_s (not a run written by buccalmass simulate)")
             ds = xr.Dataset({c: ("time", frame[c].to_numpy(dtype=float)) for c in frame.columns if c != "time_s"},

@@ -10,7 +10,7 @@ holding compiled functions and every module they import at module level, and
 of that source, or a changed parameter table, can never load machine code compiled from
 other source, and an edit elsewhere (the command line, the explorer, the plots) keeps the
 compiled engine (docs/numerics.md, "Compiled code").  :data:`ENGINE_MODULES` is a written
-list, so computing the key reads 24 files and parses none; a test checks it against the
+list, so computing the key reads 25 files and parses none; a test checks it against the
 import closure found from the source (:func:`buccalmass.compiled.engine_closure`).
 """
 
@@ -33,6 +33,7 @@ ENGINE_MODULES = (
     "analysis/equilibria.py",
     "analysis/static.py",
     "checks.py",
+    "control/floquet.py",
     "control/kernel.py",
     "control/loads.py",
     "control/logic.py",

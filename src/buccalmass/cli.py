@@ -47,13 +47,42 @@ def _root(
 EXIT_USER_ERROR = 2
 
 
+def parse_set(assignments: List[str]) -> dict:
+    """The ``--set NAME=VALUE`` options as ``{name: value}`` [SI units], each name known and each
+    value within its allowed range (:data:`buccalmass.params.SPECS`).
+
+    Parameters
+    ----------
+    assignments : list of str
+        ``NAME=VALUE`` texts, in the order given (a later one wins).
+
+    Returns
+    -------
+    dict
+        ``{name: value}`` [the parameter's SI unit].
+    """
+    from .params import SPECS, _unknown
+
+    changes: dict = {}
+    for text in assignments:
+        name, sep, value = text.partition("=")
+        name = name.strip()
+        if not sep or not name:
+            raise InputError(f"--set {text!r}: expected NAME=VALUE")
+        if name not in SPECS:
+            raise InputError(_unknown(name, prefix="--set "))
+        changes[name] = SPECS[name].check(value.strip(), where="--set ")
+    return changes
+
+
 def _params(set_values: Optional[List[str]], params_file: Optional[Path]):
+    """The defaults, then ``--params FILE``'s overrides, then the ``--set`` options."""
     from .params import Parameters
 
     params = Parameters.default()
     if params_file is not None:
         params = Parameters.from_file(params_file, params)
-    return params.with_assignments(set_values or [])
+    return params.replace(**parse_set(set_values or []))
 
 
 def _check_out(path: Path, suffixes: tuple[str, ...], option: str = "--out", inputs: tuple = ()) -> None:
@@ -95,6 +124,7 @@ def simulate(
         None, "--controller", help="Closed loop: a built-in controller (reduced-bite, reduced-swallow, boolean-bite, boolean-swallow, boolean-reject) or a TOML file; quasi-static form; needs --duration."
     ),
     load: Optional[str] = typer.Option(None, "--load", help="External load with --controller: ramp, seaweed, seaweed-breakable, seaweed-latching or a TOML file."),
+    max_memory: str = typer.Option("1GB", "--max-memory", help="Refuse a run whose output would need more memory than this (e.g. 4GB)."),
 ) -> None:
     """Simulate the model from stimulation frequencies, a recording, or a closed-loop controller."""
     from .io import write_run
@@ -111,13 +141,20 @@ def simulate(
     except InputError as exc:
         raise InputError(f"--dt: {exc}") from None
 
+    from .budget import parse_memory
+
+    budget = parse_memory(max_memory)
     _check_out(out, (".csv", ".nc"), inputs=(stimulus, recording, params_file, controller, load))
+    if duration is not None and not (math.isfinite(duration) and duration > 0):
+        raise InputError(f"--duration must be a positive number of seconds, got {duration!r}")
     if controller is not None or load is not None:
-        from .control.cli import simulate_controller  # issue 14: the closed loop
+        from .control.cli import simulate_controller
 
         given = [name for name, v in (("--stimulus", stimulus), ("--pulses", pulses), ("--recording", recording)) if v is not None]
         if controller is None or given:
             raise InputError("--controller replaces --stimulus/--pulses/--recording (and --load needs --controller)")
+        if duration is not None:
+            _check_run_size(duration, output_interval, out, budget)
         typer.echo(simulate_controller(controller, load, duration, _params(set_values, params_file), out, rtol, output_interval))
         return
     given = [name for name, v in (("--stimulus", stimulus), ("--pulses", pulses), ("--recording", recording)) if v is not None]
@@ -146,6 +183,7 @@ def simulate(
     if duration is not None and not (math.isfinite(duration) and duration > 0):
         raise InputError(f"--duration must be a positive number of seconds, got {duration!r}")
     form = "quasi-static" if quasi_static else "full"
+    _check_run_size(duration if duration is not None else stim.end_s, output_interval, out, budget)
     with _compile_notice(), progress_bar("simulating") as progress:
         # a CSV is written from the run's arrays: no xarray (nor pandas) imported for it
         ds = run_simulation(stim, params, form=form, tolerances=tolerances, save=save, duration=duration, progress=progress,
@@ -156,8 +194,19 @@ def simulate(
     typer.echo(_run_line(out, ds, form))
 
 
+def _check_run_size(duration_s: float, dt_s: float, out: Path, budget_bytes: int) -> None:
+    """Before any work: the output of ``duration_s`` [s] every ``dt_s`` [s] fits ``--max-memory``
+    and is fine enough for the summary read from its samples (:mod:`buccalmass.budget`)."""
+    from .budget import check_output_memory, check_summary_grid
+
+    if duration_s <= 0:
+        return  # no length: the engine's own message ("give a duration")
+    check_output_memory(duration_s, dt_s, out.suffix, budget_bytes, what=f"the {out.suffix} output")
+    check_summary_grid(duration_s, dt_s)
+
+
 def _run_line(out: Path, ds, form: str | None = None) -> str:
-    """The summary line of ``simulate``, with a warning where the two forms part (issue 8);
+    """The summary line of ``simulate``, with a warning where the two forms part;
     ``ds`` the run's Dataset or its arrays (``simulate(..., output="arrays")``)."""
     from .checks import FORM_DIFFERENCE_NOTICE_BML
 
@@ -358,9 +407,8 @@ def timing_map(
 ) -> None:
     """Peak protraction over I1/I3 onset delay x I1/I3 frequency, with the bite/swallow boundary."""
     from .analysis.timing import timing_map as compute
-    from .plotting.timing import write_timing_map
-
-    from .io import atomic_directory, check_writable
+    from .io import atomic_directory, atomic_path, check_writable
+    from .plotting.timing import plot_timing_map
     from .provenance import provenance, provenance_attrs
 
     check_writable(out, directory=True)
@@ -375,10 +423,14 @@ def timing_map(
     with _compile_notice(), progress_bar("timing map", delay_s=0.0) as progress:
         ds = compute(shape[0] if len(shape) == 1 else shape, params, progress=progress)
     ds.attrs.update(provenance_attrs(provenance(params)))
-    with atomic_directory(out) as tmp:
-        files = write_timing_map(ds, tmp)
+    figure = plot_timing_map(ds)
+    with atomic_directory(out) as folder:
+        with atomic_path(folder / "timing_map.png") as tmp:
+            figure.savefig(tmp, format="png", dpi=120)
+        with atomic_path(folder / "timing_map.nc") as tmp:
+            ds.to_netcdf(tmp)
     grid_text = " x ".join(str(n) for n in ds.sizes.values()) + f" grid over {', '.join(map(str, ds.sizes))}"
-    typer.echo(f"{out}/: {', '.join(Path(f).name for f in files.values())} ({grid_text})")
+    typer.echo(f"{out}/: timing_map.png, timing_map.nc ({grid_text})")
 
 
 @app.command()
@@ -412,19 +464,36 @@ def bifurcation(
     typer.echo(f"{out}/: bifurcation.png, bifurcation_i2.nc, bifurcation_i1i3.nc")
 
 
+#: The notice :func:`_compile_notice` prints (once per process).
+COMPILE_NOTICE = "buccalmass: compiling the model, first run only (about half a minute)..."
+_compile_notice_shown = False
+
+
 @contextlib.contextmanager
 def _compile_notice(delay_s: float = 1.0) -> Iterator[None]:
     """Around the model's work: if the compiled model is not built yet (first run, or after a
-    code change), say so once the work has gone on for ``delay_s`` [s].  Not at once, so that
-    an input error the work finds in its first moments is still the only line printed; and
-    only to a terminal, like the progress bars (a script or a log gets the one-line contract)."""
+    code change), say so on standard error, terminal or log, once the work has gone on for
+    ``delay_s`` [s], and once per process.  Not at once, so that an error the work finds in its
+    first moments is still the only line printed.
+
+    Parameters
+    ----------
+    delay_s : float
+        Time the work runs before the notice [s].
+    """
     import threading
 
     from .compiled import cache_is_cold
 
+    def notice() -> None:
+        global _compile_notice_shown
+        if not _compile_notice_shown:
+            _compile_notice_shown = True
+            print(COMPILE_NOTICE, file=sys.stderr, flush=True)
+
     timer = None
-    if sys.stderr.isatty() and cache_is_cold():
-        timer = threading.Timer(delay_s, lambda: typer.echo("compiling the model, first run only (about half a minute)...", err=True))
+    if not _compile_notice_shown and cache_is_cold():
+        timer = threading.Timer(delay_s, notice)
         timer.daemon = True
         timer.start()
     try:

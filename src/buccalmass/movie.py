@@ -21,18 +21,36 @@ from .io import atomic_path
 from .params import Parameters
 from .stimulus import Stimulus
 
-__all__ = ["MOVIE_SUFFIXES", "frame_times", "reference_lines", "load_run", "simulate_run", "movie_frames", "write_movie"]
+__all__ = ["MOVIE_SUFFIXES", "check_dpi", "frame_times", "reference_lines", "load_run", "simulate_run", "movie_frames", "write_movie"]
 
 MOVIE_SUFFIXES = (".mp4", ".gif")
 #: Largest number of frames a movie may have (an hour at 25 fps would be 90,000).
 MAX_FRAMES = 20_000
 #: Relative tolerance of the simulated runs: ``buccalmass simulate``'s default ``--rtol`` [-].
 SIMULATE_RTOL = 1e-7
+#: Sample spacing of the simulated runs: ``buccalmass simulate``'s default ``--dt`` [s].
+SIMULATE_DT_S = 1e-3
 _RUN_VARIABLES = ("x_m", "x_bml", "act_i2", "act_i1i3", "f_i2_n", "f_i1i3_n", "f_hinge_n")
 
 
 def frame_times(start_s: float, duration_s: float, fps: float, speed: float) -> np.ndarray:
     """Times shown by the frames [s]: round(duration fps / speed) frames, speed / fps apart.
+
+    Parameters
+    ----------
+    start_s : float
+        Time of the first frame [s].
+    duration_s : float
+        Model time the movie covers [s].
+    fps : float
+        Movie frames per second [1/s].
+    speed : float
+        Model seconds per movie second [-].
+
+    Returns
+    -------
+    numpy.ndarray
+        The frames' model times [s]; InputError if none, or more than :data:`MAX_FRAMES`.
 
     >>> frame_times(0.0, 2.0, 25, 1.0).size, float(frame_times(0.0, 2.0, 25, 2.0)[1])
     (50, 0.08)
@@ -48,11 +66,27 @@ def frame_times(start_s: float, duration_s: float, fps: float, speed: float) -> 
     return start_s + np.arange(n) * (speed / fps)
 
 
+def check_dpi(dpi: int) -> None:
+    """Refuse a resolution outside 20 to 400 dots per inch [1/in] (80 gives 1120 x 480 px)."""
+    if isinstance(dpi, bool) or not isinstance(dpi, (int, np.integer)) or not 20 <= dpi <= 400:
+        raise InputError(f"--dpi must be a whole number from 20 to 400, got {dpi!r}")
+
+
 def reference_lines(params: Parameters) -> list[tuple[str, float, str]]:
     """Lines drawn on the displacement trace: (label, displacement [BML], line style).
 
     The I1/I3 transition (the ring plane, Fig 4e) and the equilibria at the paper's
     maximal activations (Fig 7b, c): I2 alone and I1/I3 alone.
+
+    Parameters
+    ----------
+    params : Parameters
+        The model's parameters [SI units].
+
+    Returns
+    -------
+    list of (str, float, str or tuple)
+        Label, displacement from rest [BML] and matplotlib line style of each line.
     """
     from .analysis.equilibria import equilibria_list, maximal_activations
     from .analysis.protocols import transition_bml
@@ -71,7 +105,19 @@ def reference_lines(params: Parameters) -> list[tuple[str, float, str]]:
 
 
 def load_run(path: str | Path) -> xr.Dataset:
-    """Read a run written by ``buccalmass simulate`` (``.nc`` or ``.csv``)."""
+    """Read a run written by ``buccalmass simulate`` (``.nc`` or ``.csv``).
+
+    Parameters
+    ----------
+    path : str or Path
+        The run's file.
+
+    Returns
+    -------
+    xarray.Dataset
+        Its time courses over ``time`` [s], in the units of :mod:`buccalmass.schema`; InputError
+        if the file is not such a run.
+    """
     path = Path(path)
     if not path.is_file():
         raise InputError(f"{path}: no such file")
@@ -82,7 +128,9 @@ def load_run(path: str | Path) -> xr.Dataset:
         elif suffix == ".csv":
             import pandas as pd
 
-            frame = pd.read_csv(path)
+            # the run's values bit for bit: pandas 3 parses exactly by default; before, only "round_trip" does
+            exact = {} if int(pd.__version__.split(".")[0]) >= 3 else {"float_precision": "round_trip"}
+            frame = pd.read_csv(path, **exact)
             if "time_s" not in frame.columns:
                 raise InputError(f"{path}: no column time_s (not a run written by buccalmass simulate)")
             ds = xr.Dataset({c: ("time", frame[c].to_numpy(dtype=float)) for c in frame.columns if c != "time_s"},
@@ -105,16 +153,47 @@ def load_run(path: str | Path) -> xr.Dataset:
 def simulate_run(stimulus: Stimulus, params: Parameters, duration: float | None = None) -> xr.Dataset:
     """The run a movie shows: the quasi-static form, compiled solver, with the tolerance and
     sampling of ``buccalmass simulate --quasi-static`` (rtol 1e-7, 1 ms), so that a run file
-    written by that command and its stimulus give the same movie."""
+    written by that command and its stimulus give the same movie.
+
+    Parameters
+    ----------
+    stimulus : Stimulus
+        Stimulation frequencies over time [Hz].
+    params : Parameters
+        The model's parameters [SI units].
+    duration : float, optional
+        Length of the run [s]; default the stimulus's end.
+
+    Returns
+    -------
+    xarray.Dataset
+        :func:`buccalmass.solve.simulate`'s result, sampled every :data:`SIMULATE_DT_S` [s].
+    """
     from .solve import SaveAt, Tolerances, simulate
 
-    return simulate(stimulus, params, form="quasi-static", tolerances=Tolerances(SIMULATE_RTOL), save=SaveAt(dt=1e-3),
+    return simulate(stimulus, params, form="quasi-static", tolerances=Tolerances(SIMULATE_RTOL), save=SaveAt(dt=SIMULATE_DT_S),
                     duration=duration)
 
 
 def movie_frames(run: xr.Dataset, params: Parameters, times: np.ndarray, *, references=(), title: str = "",
                  dpi: int = 80):
-    """Yield each frame as an (height, width, 3) uint8 array (:class:`~buccalmass.plotting.cutaway.MovieFrame`)."""
+    """Yield each frame as an (height, width, 3) uint8 array (:class:`~buccalmass.plotting.cutaway.MovieFrame`).
+
+    Parameters
+    ----------
+    run : xarray.Dataset
+        Time courses over ``time`` [s] (:func:`load_run`, :func:`simulate_run`).
+    params : Parameters
+        The run's parameters (geometry, equilibria) [SI units].
+    times : numpy.ndarray
+        Model times of the frames [s] (:func:`frame_times`).
+    references : sequence
+        Lines on the displacement trace (:func:`reference_lines`).
+    title : str
+        The movie's title.
+    dpi : int
+        Resolution [1/in]: 80 gives 1120 x 480 px.
+    """
     from .plotting.cutaway import CutawayGeometry, MovieFrame
 
     from .analysis.equilibria import equilibria_list
@@ -168,8 +247,7 @@ def write_movie(run: xr.Dataset, params: Parameters, path: str | Path, *, fps: f
     suffix = f".{format.lower()}" if format else path.suffix.lower()
     if suffix not in MOVIE_SUFFIXES:
         raise InputError(f"--out {path}: use .mp4 or .gif")
-    if isinstance(dpi, bool) or not isinstance(dpi, (int, np.integer)) or not 20 <= dpi <= 400:
-        raise InputError(f"--dpi must be a whole number from 20 to 400, got {dpi!r}")
+    check_dpi(dpi)
     t = run["time"].values
     times = frame_times(float(t[0]), float(t[-1] - t[0]), fps, speed)
     refs = reference_lines(params) if references is None else references

@@ -144,15 +144,16 @@ def simulate(
     """
     if output not in ("dataset", "arrays"):
         raise InputError(f"output must be 'dataset' or 'arrays', got {output!r}")
-    run_itself = None if isinstance(stimulus, (Stimulus, list, tuple)) else getattr(stimulus, "simulate_input", None)
+    run_itself = _online_runner(stimulus)
     if run_itself is not None:
         # an input whose schedule is decided online (a closed-loop controller, buccalmass.control)
-        # runs itself with the same arguments: this module never imports the layers above it
+        # runs with the same arguments through the runner its layer registered: this module never
+        # imports the layers above it
         if not isinstance(save, SaveAt):
             raise InputError(f"save must be a SaveAt, got {type(save).__name__}")
         if on_failure not in ("raise", "status"):
             raise InputError(f"on_failure must be 'raise' or 'status', got {on_failure!r}")
-        return run_itself(params, form=form, solver=solver, tolerances=tolerances, save=save, duration=duration,
+        return run_itself(stimulus, params, form=form, solver=solver, tolerances=tolerances, save=save, duration=duration,
                           on_failure=on_failure, progress=progress, output=output)
     stimuli, many_s = _as_list(stimulus, Stimulus, "stimulus")
     param_list, many_p = _as_list(_default_parameters() if params is None else params, Parameters, "params")
@@ -186,6 +187,34 @@ def simulate(
 def _default_parameters() -> Parameters:
     """:meth:`Parameters.default`, built (and validated) once: it is immutable."""
     return Parameters.default()
+
+
+#: Input kinds whose stimulus is decided while the run goes on (a closed-loop controller), each
+#: with the function that runs it: ``runner(input, params, form=, solver=, tolerances=, save=,
+#: duration=, on_failure=, progress=, output=)``.  Filled by the layers above (buccalmass.control
+#: registers its Controller and ClosedLoop when it is imported) through :func:`register_online_input`.
+_ONLINE_INPUTS: dict[type, Callable] = {}
+
+
+def register_online_input(kind: type, runner: Callable) -> None:
+    """Let :func:`simulate` run inputs of type ``kind`` (decided online) with ``runner``.
+
+    Parameters
+    ----------
+    kind : type
+        The input's class (e.g. :class:`buccalmass.control.spec.Controller`).
+    runner : callable
+        ``runner(input, params, *, form, solver, tolerances, save, duration, on_failure, progress,
+        output)``, returning what :func:`simulate` returns.
+    """
+    _ONLINE_INPUTS[kind] = runner
+
+
+def _online_runner(stimulus) -> Callable | None:
+    for kind, runner in _ONLINE_INPUTS.items():
+        if isinstance(stimulus, kind):
+            return runner
+    return None
 
 
 def _as_list(obj, kind, name):

@@ -1,4 +1,4 @@
-"""Closed-loop control of the buccal mass: controllers as data, loads, compiled event-driven runs (issue 14).
+"""Closed-loop control of the buccal mass: controllers as data, loads, compiled event-driven runs.
 
 * :mod:`.spec` - controllers and loads as data (TOML or dataclasses), compiled to arrays;
 * :mod:`.logic` - the compiled controller update (comparators, Boolean neurons, motor map);
@@ -12,6 +12,11 @@ See docs/control.md.
 
 from .run import event_table, replay_stimulus, simulate_closed_loop
 from .spec import ClosedLoop, Comparator, Controller, Load, SensoryInput, builtin_controllers, builtin_loads, compile_controller, load_controller, load_load
+from ..solve import register_online_input
+from .run import simulate_input as _simulate_input
+
+register_online_input(Controller, _simulate_input)
+register_online_input(ClosedLoop, _simulate_input)
 
 __all__ = [
     "simulate_closed_loop",

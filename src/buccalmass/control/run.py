@@ -1,9 +1,10 @@
 """Closed-loop runs: the Python front end of the compiled kernel, and the run's Dataset.
 
 A controller is one more kind of input of the one entry point,
-``buccalmass.solve.simulate(controller, params, form="quasi-static", duration=...)``: the
-input object runs itself (:meth:`buccalmass.control.spec.Controller.simulate` calls
-:func:`simulate_input` here), so :mod:`buccalmass.solve` never imports this package.
+``buccalmass.solve.simulate(controller, params, form="quasi-static", duration=...)``: this
+package registers :func:`simulate_input` as the runner of its Controller and ClosedLoop inputs
+(:func:`buccalmass.solve.register_online_input`, in ``control/__init__.py``), so
+:mod:`buccalmass.solve` never imports this package.
 :func:`simulate_closed_loop` is the same run with the closed loop's own options spelled out;
 every call of the compiled kernel is in :func:`_integrate_compiled`.  The Dataset is built from
 the one output schema (:func:`buccalmass.schema.build_dataset`) with the open loop's derived

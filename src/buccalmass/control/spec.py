@@ -165,13 +165,6 @@ class Controller:
             self.stall_time_s, self.grasp_time_constant_s, self.description, self.source,
         )
 
-    def simulate_input(self, params, **options):
-        """Run this closed-loop input for :func:`buccalmass.solve.simulate` (which calls it with
-        its own arguments: ``form``, ``solver``, ``tolerances``, ``save``, ``duration``,
-        ``on_failure``, ``progress``, ``output``): :func:`buccalmass.control.run.simulate_input`."""
-        from .run import simulate_input
-
-        return simulate_input(self, params, **options)
 
 
 @dataclass(frozen=True)
@@ -224,13 +217,6 @@ class ClosedLoop:
             raise InputError(f"ClosedLoop: load must be a Load or None, got {type(self.load).__name__}")
         self.controller.thresholds(**dict(self.thresholds))
 
-    def simulate_input(self, params, **options):
-        """Run this closed-loop input for :func:`buccalmass.solve.simulate` (which calls it with
-        its own arguments: ``form``, ``solver``, ``tolerances``, ``save``, ``duration``,
-        ``on_failure``, ``progress``, ``output``): :func:`buccalmass.control.run.simulate_input`."""
-        from .run import simulate_input
-
-        return simulate_input(self, params, **options)
 
 
 # --------------------------------------------------------------------------- validation

@@ -28,10 +28,13 @@ MULTIPROCESSING_METHOD = "forkserver"
 #: Modules the fork server imports before forking workers; :mod:`.forkserver` first, since it
 #: sets numba's thread count and threading layer before numba is imported.  Not xarray (nor
 #: pandas, nor the dask.array an xarray Dataset imports): the workers' solver returns plain
-#: arrays and the store's skeleton is written with Zarr (docs/sweeps.md, "Start-up, sixth pass").
+#: arrays and the store's skeleton is written with Zarr (CHANGELOG.md, "Start-up, sixth pass").
 FORKSERVER_PRELOAD = ("buccalmass.sweeps.forkserver", "distributed", "zarr")
 #: Set in the environment of the local cluster's workers (:func:`local_cluster`).
 LOCAL_WORKER_ENV = "BUCCALMASS_LOCAL_WORKER"
+#: Set in the environment the fork server starts with (:func:`start_fork_server`): this process's
+#: id, by which the server knows itself when it imports :mod:`.forkserver`.
+FORK_SERVER_ENV = "BUCCALMASS_FORK_SERVER"
 
 #: Dask settings of the local cluster (:func:`local_cluster`), each applied only where you have
 #: not set it yourself (a ``DASK_...`` environment variable or a Dask config file of yours
@@ -82,6 +85,7 @@ def start_fork_server() -> None:
         home = str(Path(sys.modules["buccalmass"].__file__).resolve().parents[1])
         saved = os.environ.get("PYTHONPATH")
         os.environ["PYTHONPATH"] = home + (os.pathsep + saved if saved else "")
+        os.environ[FORK_SERVER_ENV] = str(os.getpid())  # the server knows itself by it (.forkserver)
         # The server and every worker forked from it are born with SIGINT blocked (a blocked
         # signal stays blocked across fork and exec): a terminal's Ctrl-C reaches the whole
         # process group, and this command alone handles it (closes the cluster, exits 130);
@@ -91,11 +95,14 @@ def start_fork_server() -> None:
         # (multiprocessing's resource tracker is started first: starting it unblocks SIGINT.)
         multiprocessing.resource_tracker.ensure_running()
         old_mask = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+        before = _children()
         try:
-            # what Process.start() calls first (multiprocessing has no public name for it)
+            # what Process.start() calls first (multiprocessing.forkserver's public ensure_running)
             multiprocessing.forkserver.ensure_running()
         finally:
             signal.pthread_sigmask(signal.SIG_SETMASK, old_mask)
+            os.environ.pop(FORK_SERVER_ENV, None)
+            _fork_server_pids.update(_children() - before)
             if saved is None:
                 del os.environ["PYTHONPATH"]
             else:
@@ -120,7 +127,7 @@ def start_fork_server_early(argv) -> bool:
 
     Parsing the command line (the typer app, its click commands and their options) takes about
     0.4 s of the command's start, and the server's preload (about 2 s) is the longest step
-    before the workers can take tasks (docs/sweeps.md, "Start-up, sixth pass").  The command
+    before the workers can take tasks (CHANGELOG.md, "Start-up, sixth pass").  The command
     checks its arguments as always; if it then ends without starting the local cluster (bad
     input, Ctrl-C, an existing store), :func:`_stop_unused_fork_server` ends the server at exit
     rather than leave it finishing its preload.
@@ -141,24 +148,31 @@ def start_fork_server_early(argv) -> bool:
 
 #: Set once :func:`local_cluster` has started workers from the fork server.
 _fork_server_used = False
+#: Process ids of the fork server :func:`start_fork_server` started (the children that appeared
+#: while it ran: the server alone, the resource tracker having been started before).
+_fork_server_pids: set[int] = set()
+
+
+def _children() -> set[int]:
+    """Process ids of this process's children (psutil, a dependency of Dask's distributed)."""
+    import psutil
+
+    return {child.pid for child in psutil.Process().children()}
 
 
 def _stop_unused_fork_server() -> None:
     """At exit: end a fork server that no local cluster used (:func:`start_fork_server_early`).
 
     It would end by itself once its preload is done (it notices that this process has gone),
-    but it would spend that preload's CPU first.  Uses multiprocessing's record of the server's
-    process id, a private name (Python 3.8-3.13); without it, this does nothing."""
-    import multiprocessing.forkserver
-
-    pid = getattr(getattr(multiprocessing.forkserver, "_forkserver", None), "_forkserver_pid", None)
-    if _fork_server_used or not pid:
+    but it would spend that preload's CPU first (about 2 s on one core)."""
+    if _fork_server_used:
         return
-    try:
-        os.kill(pid, signal.SIGKILL)
-        os.waitpid(pid, 0)
-    except (OSError, ChildProcessError):
-        pass
+    for pid in _fork_server_pids:
+        try:
+            os.kill(pid, signal.SIGKILL)
+            os.waitpid(pid, 0)
+        except (OSError, ChildProcessError):
+            pass
 
 
 def _skip_dask_preload_list() -> None:
@@ -169,7 +183,7 @@ def _skip_dask_preload_list() -> None:
     server, and hands it to ``set_forkserver_preload``, where it does nothing once the server is
     running.  Pandas alone is about 0.2 s of CPU on the 2-core machine (0.6-0.7 s of wall time
     at the start of a sweep, sharing the process with the design's imports), spent while the
-    scheduler and the nannies waited (docs/sweeps.md, "Start-up, fifth pass").  Dask keeps the
+    scheduler and the nannies waited (CHANGELOG.md, "Start-up, fifth pass").  Dask keeps the
     "done" flag in a module attribute; if a later Dask renames it, this does nothing and Dask
     imports them again.
     """

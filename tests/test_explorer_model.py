@@ -32,7 +32,7 @@ def test_the_offered_command_line_computes_the_same_run(settings, base, tmp_path
     assert argv[:2] == ["buccalmass", "simulate"]
     code, text, err = cli(argv[1:], capsys)
     assert code == 0, err
-    written = pd.read_csv(tmp_path / "run.csv")
+    written = pd.read_csv(tmp_path / "run.csv", float_precision="round_trip")  # exact on pandas 2 as on 3
     assert np.array_equal(written.x_m.values, run["x_m"].values)  # bit for bit: same stimulus, parameters, tolerance
     assert f"peak protraction {model.summary_value(run, 'peak_protraction_bml'):.4f} BML" in text
 

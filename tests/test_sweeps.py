@@ -294,5 +294,13 @@ def test_the_skeleton_zarr_writes_is_the_store_xarray_writes(tmp_path, time_cour
     assert sorted(a.array_keys()) == sorted(b.array_keys())
     for name in a.array_keys():
         x, y = a[name].metadata, b[name].metadata
-        assert (x.data_type, x.shape, x.chunks, x.dimension_names) == (y.data_type, y.shape, y.chunks, y.dimension_names), name
-        assert str(x.fill_value) == str(y.fill_value), name  # NaN == NaN as text
+        assert (x.shape, x.chunks, x.dimension_names) == (y.shape, y.chunks, y.dimension_names), name
+        kind = lambda meta: str(getattr(meta.data_type, "value", meta.data_type))
+        if kind(y) == "int8" and kind(x) == "bool":
+            # older xarray (2025.10 and before, as measured) encodes a bool variable as int8 in Zarr 3; the store
+            # writes Zarr's bool, which every xarray reads back as bool (assert_identical above)
+            continue
+        assert x.data_type == y.data_type, name
+        if "fill_value" in encoding.get(name, {}):  # the fills the store defines; where none is set,
+            # the reference's fill is xarray's default, which differs between xarray versions (0.0 or NaN)
+            assert str(x.fill_value) == str(y.fill_value), name  # NaN == NaN as text

@@ -209,7 +209,9 @@ def read_trace(path: str | Path) -> Trace:
         bad = np.flatnonzero(~np.isfinite(num))
         if bad.size:
             raise InputError(f"{where}: row {bad[0] + 1}, column {name}: {frame[name].iloc[bad[0]]!r} is not a finite number")
-        values[name] = num
+        # Python's float() rounds each decimal text correctly (pandas' own parser before 3.0 may be one
+        # unit in the last place off), so a run written by ``simulate`` reads back bit for bit
+        values[name] = np.array([float(text) for text in frame[name]], dtype=float)
     x = values[column] * (1e-3 if column == "x_mm" else 1.0)
     return make_trace(values["time_s"], x, where)
 

@@ -258,7 +258,7 @@ class Explorer:
 
     def _on_time(self, event) -> None:
         started = time.perf_counter()
-        with pn.io.hold():
+        with pn.io.hold(pn.state.curdoc):  # the document named (Panel 1.5 has no default)
             self._show_time()
         self.latency.object = self._latency_text(extra=f"; time step drawn in {1e3 * (time.perf_counter() - started):.0f} ms")
 
@@ -323,7 +323,7 @@ class Explorer:
             return
         self.message.object = ""
         self.settings, self.run, self.summary_values = settings, run, summary
-        with pn.io.hold():
+        with pn.io.hold(pn.state.curdoc):  # the document named (Panel 1.5 has no default)
             t = run["time"].values
             stride = max(1, t.size // _PLOT_POINTS)
             sl = slice(None, None, stride)

@@ -60,6 +60,26 @@ def test_period_with_a_timer_and_the_grasp_equals_a_long_engine_run(boolean_swal
     assert boolean_swallow.period_s == pytest.approx(engine_period("boolean-swallow"), rel=1e-6)
 
 
+@pytest.mark.parametrize("controller, load", [("boolean-swallow", None), ("reduced-swallow", "seaweed")])
+def test_engine_transient_starts_the_shooting_in_the_state_and_mode_of_this_integrator(controller, load):
+    """The start rebuilt from the compiled engine's state and event log (the controller's mode:
+    neurons, clocks, comparators with hysteresis, the hinge's mode, the seaweed held) is one from
+    which shooting converges onto the cycle found with the whole transient in floquet's own
+    integrator: the same section, controller state and multipliers, the period to 1e-9 (both
+    Newton-converged to 1e-10 in the scaled state; measured 2e-10 for boolean-swallow)."""
+    from buccalmass.control.floquet import engine_transient
+
+    loop = HybridLoop(controller, load=load)
+    start = engine_transient(loop, loop.magnitude0, 4, 120.0)
+    assert start is not None  # the mode was determined (else periodic_orbit falls back to its own transient)
+    fast = periodic_orbit(loop, transient_cycles=4)
+    own = periodic_orbit(HybridLoop(controller, load=load), transient_cycles=4, engine=False)
+    assert fast.extras["t_start"] > 60.0  # started from the engine's state late in its run, not from rest
+    assert fast.section["event"] == own.section["event"] and fast.mode0.key() == own.mode0.key()
+    assert fast.period_s == pytest.approx(own.period_s, rel=1e-9)
+    np.testing.assert_allclose(np.abs(fast.multipliers[:3]), np.abs(own.multipliers[:3]), rtol=1e-5, atol=1e-7)
+
+
 @pytest.mark.parametrize("which", ["swallow", "boolean_swallow"])
 def test_one_multiplier_is_one_the_others_inside_the_unit_circle(which, request):
     cyc = request.getfixturevalue(which)

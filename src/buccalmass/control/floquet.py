@@ -29,15 +29,17 @@ the mode's boundary so that differences at a boundary stay on one branch).
 Why our own integrator: the package's compiled engine (:mod:`buccalmass.control.kernel`) locates
 the same events but carries no variational equations and no fixed mode; this module integrates
 the same right-hand side (the physics functions the engine calls) with SciPy, whose dense output
-and events give the event times and states the saltation matrices need.  The engine is the
-independent check: the period of :func:`periodic_orbit` equals the period of a long engine run
-(tests/test_cycle.py).
+and events give the event times and states the saltation matrices need.  The engine runs the
+transient from rest to near the cycle (:func:`engine_transient`: its state and event log give
+the start, shortly before a section crossing), so that only the last stretch and the shooting's
+periods run here.  The engine is also the independent check: the period of
+:func:`periodic_orbit` equals the period of a long engine run (tests/test_cycle.py).
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from numba import njit
@@ -682,14 +684,97 @@ def _i2_onset(loop: HybridLoop):
     return is_onset
 
 
+def engine_transient(loop: HybridLoop, magnitude: float, cycles: int, t_max: float):
+    """The loop's transient from rest run by the compiled engine (:func:`buccalmass.control.simulate_closed_loop`).
+
+    Runs ``t_max`` [s] at the loop's tolerance (the compiled engine takes ~0.05 s for 100 s: as
+    many cycles as fit, so that the start is as close to the cycle as the slowest transient
+    allows), needs more than ``cycles`` onsets of I2's drive in that time, then runs again to the
+    midpoint t_e [s] between the last onset and the neuron change before it (no event at t_e).
+    The mode at t_e is rebuilt from the engine's state and event log: the neurons and their last changes from the log, the hinge's mode and
+    the bounds from the state (:meth:`HybridLoop.mech_mode`, :meth:`HybridLoop.set_bounds`), each
+    comparator's state from its signal where that is past one threshold, and, where the signal is
+    between its two thresholds (hysteresis), the one assignment with which the controller's
+    neurons are a fixed point.  Returns (t_e, u, mode, last_change) or None when the engine
+    finds fewer cycles or the comparators are not determined (the caller then integrates the
+    transient itself).
+    """
+    from ..params import record_array
+    from .cycles import i2_onsets_from_events
+    from .kernel import I_EVENTS, I_FINAL, I_STATUS, OK
+    from .run import LOOP_STATE_SCALE, _integrate_compiled
+
+    ld = loop.load
+    if loop.load_kind == LOAD_RAMP:
+        ld = replace(ld, force_n=magnitude, ramp_start_s=0.0, ramp_end_s=1e-9)  # the static load, ramp complete
+    elif loop.load_kind == LOAD_SEAWEED:
+        ld = replace(ld, grasp_force_n=magnitude)
+    cc = compile_controller(loop.controller, ld, 1, {k: np.array([v]) for k, v in loop.thresholds.items()})
+    P = record_array([loop.params])
+    max_events = 100_000
+
+    def engine(duration):
+        out = _integrate_compiled(cc, P, duration, np.array([0.0, duration]), loop.rtol, loop.rtol * LOOP_STATE_SCALE,
+                                  10_000_000, max_events, True)
+        ev_t, ev_n, ev_v, info = out[2:]
+        m = int(info[0, I_EVENTS])
+        return ev_t[0, :m], ev_n[0, :m], ev_v[0, :m].astype(np.int8), info[0]
+
+    times, who, values, info = engine(t_max)
+    onsets = i2_onsets_from_events(cc.neuron_init, cc.motor[:, 0], times, who, values)
+    if onsets.size <= cycles or onsets[-1] <= 0.0:
+        return None
+    t_on = onsets[-1]
+    before = times[times < t_on]
+    t_e = 0.5 * (t_on + (before.max() if before.size else 0.0))
+    times, who, values, info = engine(t_e)
+    if int(info[I_STATUS]) != OK:
+        return None
+    neurons = cc.neuron_init.copy()
+    last_change = np.zeros(cc.neuron_init.size)
+    for t, k, v in zip(times, who, values):
+        neurons[k] = v
+        last_change[k] = t
+    y = info[I_FINAL:]  # the engine's state (X, V, a_I2, a_I1I3, F_M, g): V is algebraic here
+    u = np.zeros(loop.n)
+    u[:5] = y[[0, 2, 3, 4, 5]]
+    for i, k in enumerate(loop.clock_neurons):
+        u[5 + i] = t_e - last_change[k]
+    u[loop.n - 1] = magnitude
+    mode = Mode(np.zeros(cc.comp_signal.size, np.int8), neurons.copy(), STICK, False, False)
+    mode.mech = loop.mech_mode(u, mode)
+    loop.set_bounds(u, mode)
+    sig = loop.signals(t_e, u, mode, last_change)
+    past_on = loop.sign * (sig - loop.on) > 0.0
+    past_off = loop.sign * (loop.off - sig) > 0.0
+    free = np.flatnonzero(~past_on & ~past_off)
+    if free.size > 12:
+        return None
+    found = []
+    for bits in range(2 ** free.size):
+        comp = np.where(past_on, 1, 0).astype(np.int8)
+        comp[free] = [(bits >> i) & 1 for i in range(free.size)]
+        trial = neurons.copy()
+        if update_neurons(comp, trial, loop.inputs_now, cc.terms, cc.term_owner) >= 0 and np.array_equal(trial, neurons):
+            found.append(comp)
+    if len(found) != 1:
+        return None
+    mode.comp_state = found[0]
+    return t_e, u, mode, last_change
+
+
 def periodic_orbit(loop: HybridLoop, *, magnitude: float | None = None, transient_cycles: int = 6, t_transient: float = 120.0,
-                   tol: float = 1e-10, max_newton: int = 12, guess=None, period_max: float = 60.0) -> Cycle:
+                   tol: float = 1e-10, max_newton: int = 12, guess=None, period_max: float = 60.0, engine: bool = True) -> Cycle:
     """The periodic orbit by shooting on the Poincare section of I2's drive onset.
 
     The section is the comparator event at which the controller's I2 drive rises from 0 (the
     cycle onset of :func:`buccalmass.control.cycles.cycle_table`).  From the engine's resting
-    start, ``transient_cycles`` cycles (at most ``t_transient`` [s], at rtol
-    :data:`TRANSIENT_RTOL`) give the guess (or
+    start, a transient gives the guess: with ``engine`` (default) the compiled engine runs
+    ``t_transient`` [s] (at least ``transient_cycles`` cycles in it) up to shortly before the last
+    section crossing in that time (:func:`engine_transient`), and only the stretch from there to
+    the crossing runs in this module's integrator; without it (or when the engine's end state does
+    not fix the controller's mode), ``transient_cycles`` cycles (at most ``t_transient`` [s]) at
+    rtol :data:`TRANSIENT_RTOL` run here (or
     ``guess`` = (u0, mode0, last_change0) of a nearby cycle); then Newton on the return map
     P(u0) - u0 = 0, its Jacobian DP = R_u (I - f- n^T / n^T f-) Phi from the variational
     equations, to ``tol`` in the scaled state.
@@ -703,15 +788,20 @@ def periodic_orbit(loop: HybridLoop, *, magnitude: float | None = None, transien
     mag = loop.magnitude0 if magnitude is None else float(magnitude)
     onset = _i2_onset(loop)
     if guess is None:
-        u, mode, lc = loop.start(mag)
+        start = engine_transient(loop, mag, transient_cycles, t_transient) if engine else None
+        if start is None:  # from rest in this module's integrator: all transient_cycles cycles
+            t_a, (u, mode, lc), cycles_left = 0.0, loop.start(mag), transient_cycles
+        else:  # the compiled engine ran the transient; the last stretch to the section runs here
+            t_a, u, mode, lc = start
+            cycles_left = 0
         count = [0]
 
         def stop(ev):
             if onset(ev):
                 count[0] += 1
-            return count[0] > transient_cycles
+            return count[0] > cycles_left
 
-        out = loop.run(0.0, u, mode, lc, t_max=t_transient, stop=stop, rtol=TRANSIENT_RTOL)
+        out = loop.run(t_a, u, mode, lc, t_max=t_a + (t_transient if start is None else period_max), stop=stop, rtol=TRANSIENT_RTOL)
         if not out["stopped"]:
             raise SolverError(f"cycle ({loop.controller.name}): fewer than {transient_cycles} cycles within {t_transient:g} s "
                               "(the loop stalls or never restarts I2): no cycle to find")

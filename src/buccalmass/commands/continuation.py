@@ -32,7 +32,7 @@ def continue_command(
     i2: float = typer.Option(0.0, "--i2", help="I2 activation held (start value if continued) [-]."),
     i1i3: float = typer.Option(0.0, "--i1i3", help="I1/I3 activation held (start value if continued) [-]."),
     second: Optional[str] = typer.Option(None, "--second", help="Continue every fold in this second parameter too (fold curves)."),
-    second_range: Optional[str] = typer.Option(None, "--second-range", help="LO,HI of the second parameter."),
+    second_range: Optional[str] = typer.Option(None, "--second-range", help="LO,HI of the second parameter [its unit], e.g. 0,1."),
     step: float = typer.Option(0.005, "--step", help="Largest continuation step in (X [BML], parameter/scale) [-]."),
     set_values: Optional[List[str]] = typer.Option(None, "--set", help="Change a parameter: NAME=VALUE (SI units)."),
 ) -> None:

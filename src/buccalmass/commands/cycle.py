@@ -47,10 +47,10 @@ def cycle_command(
     controller: str = typer.Option(..., "--controller", help="A built-in controller (reduced-bite, reduced-swallow, boolean-bite, boolean-swallow, boolean-reject) or a TOML file."),
     out: Path = typer.Option(..., "--out", help="Folder for cycle.json, cycle.png (and branch.json, branch.png with --continue)."),
     load: Optional[str] = typer.Option(None, "--load", help="A load (seaweed or a TOML file; unbreakable), or a number: a static load F x g [N]."),
-    threshold: Optional[List[str]] = typer.Option(None, "--threshold", help="A comparator's threshold: NAME=VALUE [signal units]."),
+    threshold: Optional[List[str]] = typer.Option(None, "--threshold", help="A comparator's threshold: NAME=VALUE [signal units] (repeatable)."),
     continue_in: Optional[str] = typer.Option(None, "--continue", help="Continue the cycle in a comparator's threshold (its name) or 'load' [N]."),
-    values: Optional[str] = typer.Option(None, "--values", help="LO:HI:N values of the --continue parameter."),
-    prc_samples: int = typer.Option(200, "--prc-samples", help="Phases at which the phase response curve is given."),
+    values: Optional[str] = typer.Option(None, "--values", help="LO:HI:N: N values from LO to HI of the --continue parameter, in its unit (the comparator's signal unit; newtons for load)."),
+    prc_samples: int = typer.Option(200, "--prc-samples", help="Number of phases at which the phase response curve is given [-]."),
     rtol: float = typer.Option(1e-10, "--rtol", help="Relative tolerance of the integration [-], 1e-12 to 1e-6."),
     set_values: Optional[List[str]] = typer.Option(None, "--set", help="Change a parameter: NAME=VALUE (SI units)."),
 ) -> None:

@@ -166,3 +166,63 @@ def test_model_md_retraction_root_matches_the_parameters(params):
     real = roots[np.abs(roots.imag) < 1e-9].real
     assert real.size == 1 and stated == pytest.approx(1e3 * real[0], abs=0.005)
 
+
+
+def test_protracted_insensitive_to_i2_stimulation_rows(reproduction):
+    _, s = reproduction
+    claims = {c["quantity"]: c for c in s["claims"]}
+    row = claims["Discussion: protracted, insensitive to increased I2 stimulation; dx_eq/dAct protracted over at rest"]
+    # the paper gives no number ("insensitive"): no paper band, our band <= 0.1, so at best met within our tolerance
+    assert row["paper_band"] is None and row["our_band"] == [None, 0.1] and row["tolerance_reason"]
+    assert row["grade"] == "met within our tolerance"
+    rest, protracted = s["i2_equilibrium_sensitivity_at_rest_bml_per_act"], s["i2_equilibrium_sensitivity_protracted_bml_per_act"]
+    assert 0.0 < protracted < rest and row["model"] == pytest.approx(protracted / rest)
+    mono = claims["Discussion (Fig 7b): larger I2 activations move its stable equilibrium farther from rest"]
+    assert mono["model"] == "increasing" and mono["grade"] == "met"  # paper Discussion: "farther from rest"
+
+
+def test_i2_activation_sensitivity_against_finite_differences(params):
+    """The implicit-function slopes, against equilibria found directly (independent derivation:
+    finite differences of s F(x) = H(x) solved by :func:`crossing` on the Fig 4c curves)."""
+    import numpy as np
+
+    from buccalmass.analysis.claims import i2_activation_sensitivity
+    from buccalmass.analysis.static import crossing, static_curves
+
+    r = i2_activation_sensitivity(params, n_levels=21)
+    ds = static_curves(params, np.linspace(0.0, 1.0, 4001))
+    x, f, h = ds.x_bml.values, ds.i2_max_force_n.values, ds.hinge_force_n.sel(hinge_speed_m_s=0.0).values
+    s0, d = r["onset_fraction"], 1e-3
+    assert crossing(x, (s0 - 1e-6) * f, h) != crossing(x, (s0 - 1e-6) * f, h)  # NaN: below the onset nothing moves
+    at_rest = crossing(x, s0 * (1 + d) * f, h) / (s0 * d) / r["act_max"]  # x_eq(s0) = 0 (rest)
+    protracted = (crossing(x, f, h) - crossing(x, (1 - d) * f, h)) / d / r["act_max"]
+    assert r["at_rest_bml_per_act"] == pytest.approx(at_rest, rel=0.02)
+    assert r["protracted_bml_per_act"] == pytest.approx(protracted, rel=0.02)
+    assert r["protracted_bml"] == pytest.approx(crossing(x, f, h), abs=1e-9)  # s = 1: the I2-only static limit
+    assert r["equilibrium_bml"][0] == 0.0 and r["increasing"]
+
+
+def test_fig4_shape_rows(reproduction):
+    _, s = reproduction
+    claims = {c["quantity"]: c for c in s["claims"]}
+    for q, expected in (("Fig 4a: I2's length–tension factor as the sphere protracts", "decreasing"),  # paper: "descend"
+                        ("Fig 4b: I2's mechanical advantage as the sphere protracts", "falls, then rises"),
+                        ("Fig 4c: I2's maximal resultant force as the sphere protracts, rest to its static limit", "decreasing"),
+                        ("Fig 4c: the steady hinge force resisting protraction", "increasing")):
+        assert claims[q]["expected"] == expected
+        assert claims[q]["model"] == expected and claims[q]["grade"] == "met", q  # measured from this code
+    start = claims["Fig 4b: I2's mechanical advantage starts to rise (jaw closing) [BML]"]
+    assert start["paper_band"] == [0.25, None]  # paper: once I3 is on the posterior half (Fig 4e: 0.25 BML)
+    assert start["model"] == pytest.approx(s["fig4_shapes"]["ma_min_bml"]) and start["model"] >= s["i1i3_transition_bml"]
+
+
+def test_rises_finds_the_rising_intervals():
+    import numpy as np
+
+    from buccalmass.analysis.claims import _rises
+
+    x = np.arange(8.0)
+    # constructed: rises over 1-3 and 5-6, flat or falling elsewhere
+    y = np.array([1.0, 0.0, 1.0, 2.0, 2.0, 1.0, 3.0, 3.0])
+    assert _rises(x, y) == [(1.0, 3.0), (5.0, 6.0)]
+    assert _rises(x, -x) == []

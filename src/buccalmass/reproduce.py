@@ -272,6 +272,40 @@ def _figs_4_5(params: Parameters, results: dict, figures: dict, checks: list, no
             for speed, value in limits_by_speed.items() if float(speed) > 0
         ],
     ]
+    checks += _fig4_shape_checks(params, results)
+
+
+def _spans(intervals) -> str:
+    return ", ".join(f"{a:.3f}–{b:.3f}" for a, b in intervals) or "none"
+
+
+def _fig4_shape_checks(params: Parameters, results: dict) -> list:
+    """Rows for the Results' statements on the shapes of Figs 4a-c (:func:`~buccalmass.analysis.claims.fig4_shapes`)."""
+    from .analysis.claims import fig4_shapes
+
+    sh = fig4_shapes(params)
+    results["fig4_shapes"] = sh
+    span = f"rest to {sh['upto_bml']:g} BML"
+    lt = "decreasing" if not sh["i2_length_tension_rises"] else "rises at " + _spans(sh["i2_length_tension_rises"])
+    ma = "falls, then rises" if sh["ma_falls_before"] and sh["ma_rises_after"] else "other"
+    early = [r for r in sh["i2_force_rises"] if r[0] < sh["i2_limit_bml"]]
+    force = "decreasing" if not early else "rises at " + _spans(early)
+    hinge = "increasing" if not sh["hinge_falls"] else "falls at " + _spans(sh["hinge_falls"])
+    return [
+        Check("Fig 4a: I2's length–tension factor as the sphere protracts", "descends", lt,
+              note=span, expected="decreasing"),
+        Check("Fig 4b: I2's mechanical advantage as the sphere protracts", "less net force, then jaw closure increases it", ma,
+              note=f"{span}; least at {sh['ma_min_bml']:.3f} BML", expected="falls, then rises"),
+        Check("Fig 4b: I2's mechanical advantage starts to rise (jaw closing) [BML]", "once I3 is on the posterior half (0.25)",
+              sh["ma_min_bml"], paper_low=0.25,
+              note="the jaw-closing push starts where the ring passes the sphere's centre (Fig 4e's 0.25); the net advantage "
+                   "keeps falling a little past it while the direct pull cos φ falls faster than the push grows"),
+        Check("Fig 4c: I2's maximal resultant force as the sphere protracts, rest to its static limit", "decreases", force,
+              note=f"rest to {sh['i2_limit_bml']:.2f} BML; beyond, where I2 cannot go alone, it rises over "
+                   f"{_spans(sh['i2_force_rises'])} BML by {100 * sh['i2_force_rise_fraction']:.1f} % (jaw closing)",
+              expected="decreasing"),
+        Check("Fig 4c: the steady hinge force resisting protraction", "increases", hinge, note=span, expected="increasing"),
+    ]
 
 
 def _fig6(params: Parameters, results: dict, figures: dict, checks: list, notes: list) -> None:
@@ -335,10 +369,11 @@ def _fig6_check(*args, **kwargs) -> Check:
 def _discussion(params: Parameters, results: dict, figures: dict, checks: list, notes: list) -> None:
     """The Discussion's quantitative claims and Fig 4f's static limit, and the closed-loop bites'
     duration against "a biting behavior in under 7 s"."""
-    from .analysis.claims import activation_overestimate, i2_i1i3_static_limit, jaw_closing_ratio
+    from .analysis.claims import activation_overestimate, i2_activation_sensitivity, i2_i1i3_static_limit, jaw_closing_ratio
     from .validation.model import DURATION_S, closed_loop_periods
 
     over = activation_overestimate(params)
+    sens = i2_activation_sensitivity(params)
     jaw = jaw_closing_ratio(params)
     limit_4f = i2_i1i3_static_limit(params)
     periods = {name: closed_loop_periods(name, params)["period_s"] for name in ("reduced-bite", "boolean-bite")}
@@ -349,6 +384,10 @@ def _discussion(params: Parameters, results: dict, figures: dict, checks: list, 
         i2_ma_without_jaw_closing_ratio_range=[jaw["min"], jaw["max"]],
         i2_i1i3_static_limit_bml=limit_4f,
         closed_loop_bite_period_s=periods,
+        i2_equilibrium_sensitivity_at_rest_bml_per_act=sens["at_rest_bml_per_act"],
+        i2_equilibrium_sensitivity_protracted_bml_per_act=sens["protracted_bml_per_act"],
+        i2_equilibrium_sensitivity_ratio=sens["ratio"],
+        i2_equilibrium_increases_with_activation=sens["increasing"],
     )
     bites = tuple(sorted(periods.values()))
     checks += [
@@ -370,6 +409,17 @@ def _discussion(params: Parameters, results: dict, figures: dict, checks: list, 
         Check("§2.5: insensitive to the masses; full vs massless (quasi-static) form, largest difference [BML]", "insensitive",
               masses, None, 0.005, f"the four protocol runs, whole trajectories: {masses:.1e} BML",
               tolerance_reason="the paper gives no number: below half the last digit of every displacement it prints (0.01 BML)"),
+        Check("Discussion: protracted, insensitive to increased I2 stimulation; dx_eq/dAct protracted over at rest",
+              "insensitive", sens["ratio"], None, 0.1,
+              f"I2's static equilibrium against the steady hinge force (Figs 4c, 7b) moves {sens['at_rest_bml_per_act']:.2f} BML "
+              f"per unit Act at rest and {sens['protracted_bml_per_act']:.2f} at the maximal activation "
+              f"({sens['protracted_bml']:.2f} BML)",
+              tolerance_reason="the paper gives no number: 'insensitive' read as an order of magnitude less than at rest"),
+        Check("Discussion (Fig 7b): larger I2 activations move its stable equilibrium farther from rest", "farther",
+              "increasing" if sens["increasing"] else "not increasing",
+              note=f"x_eq over {len(sens['levels'])} activations from the first that moves the sphere to Act_max "
+                   f"({sens['onset_fraction']:.3f} to 1 of Act_max)",
+              expected="increasing"),
     ]
 
 

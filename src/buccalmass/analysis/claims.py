@@ -8,6 +8,17 @@
   is cos(phi) + sin(phi) X/Y (eqs 11a, 11b: the direct pull plus the squeeze I2 passes to the
   ring, which pushes the sphere through the ring's normal force); without jaw closing only the
   direct pull cos(phi) remains.
+* :func:`fig4_shapes`: the Results' statements on the shapes of Fig 4a-c: protraction makes I2
+  "shorten and descend along its length–tension curve" (4a); "the changing geometry of the model
+  I2 causes tension in I2 to result in less net force", until "once the I3 is positioned on the
+  posterior half of the radula/odontophore ... jaw closure ... increasing I2's mechanical
+  advantage" (4b); "the maximum anterior force that the model I2 can apply ... decreases as the
+  radula/odontophore protracts" and "the hinge force resisting protraction increases" (4c).
+* :func:`i2_activation_sensitivity`: "at rest, nervous stimulation of I2 will cause large motions
+  of the radula/odontophore to the jaws, with larger stimulations of the I2 generating larger
+  motions. If the radula/odontophore is protracted, however, the system is insensitive to
+  increased stimulation of I2" (Discussion), and "larger activations of I2 moving this stable
+  equilibrium point farther from rest" (Discussion, Fig 7b).
 * :func:`i2_i1i3_static_limit`: Fig 4f, the largest displacement I2 and I1/I3 together can hold
   against the steady hinge force, I1/I3 added from its transition point on.
 """
@@ -22,7 +33,8 @@ from ..forces import kinematics
 from ..params import Parameters
 from .static import MAXIMAL_STIMULATION_HZ, MAXIMAL_STIMULATION_S, activation_after, crossing, static_curves
 
-__all__ = ["IN_VIVO_STIMULATION_S", "activation_overestimate", "jaw_closing_ratio", "i2_i1i3_static_limit"]
+__all__ = ["IN_VIVO_STIMULATION_S", "activation_overestimate", "jaw_closing_ratio", "fig4_shapes", "i2_activation_sensitivity",
+           "i2_i1i3_static_limit"]
 
 #: The in vivo I2 stimulation of the Discussion: "a maximum of 5–6 s" [s].
 IN_VIVO_STIMULATION_S = (5.0, 6.0)
@@ -89,3 +101,98 @@ def i2_i1i3_static_limit(params: Parameters | None = None, resolution: int = 200
     x = ds.x_bml.values
     i1i3 = np.clip(ds.i1i3_max_force_n.values, 0.0, None)  # zero where I1/I3 would retract: it is not yet added
     return crossing(x, ds.i2_max_force_n.values + i1i3, ds.hinge_force_n.sel(hinge_speed_m_s=0.0).values)
+
+
+def _equilibrium(x: np.ndarray, force: np.ndarray, resistance: np.ndarray) -> float:
+    """Where a quasi-static protraction from rest stops [same unit as ``x``]: ``x[0]`` (rest) if
+    ``force`` does not exceed ``resistance`` there, else the first crossing (:func:`crossing`)."""
+    return float(x[0]) if force[0] <= resistance[0] else crossing(x, force, resistance)
+
+
+def i2_activation_sensitivity(params: Parameters | None = None, n_levels: int = 201, resolution: int = 4001) -> dict:
+    """How far I2's static equilibrium moves per increment of I2 activation, at rest and protracted.
+
+    I2's resultant force is linear in its activation (eq 11a; ``i2_max_force_n`` of
+    :func:`~buccalmass.analysis.static.static_curves` is its value at Act_max, after 8 s at 20 Hz),
+    so at the fraction s = Act / Act_max the equilibrium x_eq(s) against the steady hinge force H
+    solves s F(x) = H(x). By the implicit function theorem its sensitivity is
+
+        dx_eq / dAct = F(x_eq) / (H'(x_eq) − s F'(x_eq)) / Act_max,
+
+    evaluated at rest (s just large enough to move the sphere, s_0 = H(0) / F(0)) and at the
+    maximal activation (s = 1, the sphere protracted to the I2-only static limit).
+
+    Parameters
+    ----------
+    params : Parameters, optional
+    n_levels : int
+        Activation fractions from s_0 to 1 for the equilibrium curve.
+    resolution : int
+        Points of the displacement grid, 0 to 1 BML from rest.
+
+    Returns
+    -------
+    dict
+        ``at_rest_bml_per_act``, ``protracted_bml_per_act`` [BML per unit Act], their
+        ``ratio`` [-] (protracted over rest), ``onset_fraction`` s_0 [-], ``act_max`` [-],
+        ``protracted_bml`` x_eq(1) [BML], ``levels`` (s) and ``equilibrium_bml`` (x_eq(s))
+        [BML], and ``increasing`` (whether x_eq grows with every level).
+    """
+    ds = static_curves(params, np.linspace(0.0, 1.0, resolution))
+    x = ds.x_bml.values
+    force = ds.i2_max_force_n.values
+    hinge = ds.hinge_force_n.sel(hinge_speed_m_s=0.0).values
+    act_max = float(ds.attrs["act_i2"])
+    dforce, dhinge = np.gradient(force, x), np.gradient(hinge, x)
+
+    def slope(s: float, xe: float) -> float:
+        f, fp, hp = (np.interp(xe, x, c) for c in (force, dforce, dhinge))
+        return float(f / (hp - s * fp) / act_max)
+
+    onset = float(hinge[0] / force[0])
+    levels = np.linspace(onset, 1.0, n_levels)
+    eq = np.array([_equilibrium(x, s * force, hinge) for s in levels])
+    at_rest, protracted = slope(onset, float(x[0])), slope(1.0, float(eq[-1]))
+    return {"at_rest_bml_per_act": at_rest, "protracted_bml_per_act": protracted, "ratio": protracted / at_rest,
+            "onset_fraction": onset, "act_max": act_max, "protracted_bml": float(eq[-1]),
+            "levels": levels.tolist(), "equilibrium_bml": eq.tolist(), "increasing": bool(np.all(np.diff(eq) > 0))}
+
+
+def _rises(x: np.ndarray, y: np.ndarray) -> list[tuple[float, float]]:
+    """The intervals of ``x`` [BML] over which ``y`` increases (consecutive rising steps joined)."""
+    up = np.flatnonzero(np.diff(y) > 0)
+    if up.size == 0:
+        return []
+    breaks = np.flatnonzero(np.diff(up) > 1)
+    starts, ends = np.r_[up[0], up[breaks + 1]], np.r_[up[breaks], up[-1]]
+    return [(float(x[a]), float(x[b + 1])) for a, b in zip(starts, ends)]
+
+
+def fig4_shapes(params: Parameters | None = None, upto_bml: float = 0.7, resolution: int = 1401) -> dict:
+    """The shapes of Fig 4a-c from rest to ``upto_bml`` [BML] (the figure's range).
+
+    Returns
+    -------
+    dict
+        ``i2_limit_bml`` (I2-only static limit, [BML]); ``i2_length_tension_rises`` and
+        ``i2_force_rises`` (intervals [BML] where I2's length–tension factor, its maximal
+        resultant force after 8 s at 20 Hz rise; empty: non-increasing); ``i2_force_rise_fraction``
+        [-] (the largest rise of the force over its value where the rise starts); ``hinge_falls``
+        (intervals where the steady hinge force falls); ``ma_min_bml`` [BML] (where I2's
+        mechanical advantage is least) with ``ma_falls_before`` and ``ma_rises_after`` (strictly,
+        on each side of that minimum).
+    """
+    from .static import i2_static_limit
+
+    ds = static_curves(params, np.linspace(0.0, upto_bml, resolution))
+    x = ds.x_bml.values
+    lt, force = ds.i2_length_tension.values, ds.i2_max_force_n.values
+    ma, hinge = ds.i2_mechanical_advantage.values, ds.hinge_force_n.sel(hinge_speed_m_s=0.0).values
+    force_rises = _rises(x, force)
+    rise_fraction = max((np.interp(b, x, force) / np.interp(a, x, force) - 1.0 for a, b in force_rises), default=0.0)
+    k = int(np.argmin(ma))
+    return {"i2_limit_bml": i2_static_limit(params), "upto_bml": float(upto_bml),
+            "i2_length_tension_rises": _rises(x, lt), "i2_force_rises": force_rises,
+            "i2_force_rise_fraction": float(rise_fraction), "hinge_falls": _rises(x, -hinge),
+            "ma_min_bml": float(x[k]), "ma_falls_before": bool(np.all(np.diff(ma[: k + 1]) < 0)),
+            "ma_rises_after": bool(np.all(np.diff(ma[k:]) > 0))}

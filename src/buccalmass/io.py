@@ -329,6 +329,9 @@ def write_run(ds, path: str | Path, provenance: dict | None = None) -> None:
             raise InputError(f"{path}: a NetCDF file is written from the run's Dataset (simulate(..., output='dataset'))")
         out = ds.copy()
         out.attrs = {k: (v if isinstance(v, (str, int, float)) else str(v)) for k, v in ds.attrs.items()}
+        for name, var in out.variables.items():  # text as NumPy strings: an older xarray cannot
+            if var.dtype == object:              # infer an object array of empty texts (no events)
+                out[name] = var.astype(str)
         if provenance is not None:
             from .provenance import provenance_attrs
 

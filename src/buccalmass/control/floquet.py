@@ -960,6 +960,8 @@ def behaviour(cyc: Cycle, samples: dict | None = None) -> dict:
     [N s], else a swallow.  Returns ``behaviour`` ("bite", "swallow", or the sequence joined by
     "+"), ``feeding_cycles`` (onsets per period), ``peak_bml`` (the period's highest) and
     per-cycle ``peaks_bml``, ``i1i3_active_impulse_to_peak_ns``."""
+    from scipy.integrate import trapezoid  # NumPy has it only from 2.0
+
     s = samples or orbit_samples(cyc)
     t, x, fa = s["t_s"], s["x_bml"], s["f_i1i3_active_n"]
     acting = s["u"][:, 2] > cyc.loop.p.activation_offset
@@ -974,7 +976,7 @@ def behaviour(cyc: Cycle, samples: dict | None = None) -> dict:
             continue
         k = idx[int(np.argmax(x[idx]))]
         sel = idx[idx <= k]
-        imp = float(np.trapezoid(np.where(acting[sel], fa[sel], 0.0), t[sel])) if sel.size > 1 else 0.0
+        imp = float(trapezoid(np.where(acting[sel], fa[sel], 0.0), t[sel])) if sel.size > 1 else 0.0
         kinds.append("bite" if imp > 0 else "swallow")
         peaks.append(float(x[k]))
         impulses.append(imp)

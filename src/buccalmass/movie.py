@@ -128,8 +128,10 @@ def load_run(path: str | Path) -> xr.Dataset:
         elif suffix == ".csv":
             import pandas as pd
 
-            # the run's values bit for bit: pandas 3 parses exactly by default; before, only "round_trip" does
-            exact = {} if int(pd.__version__.split(".")[0]) >= 3 else {"float_precision": "round_trip"}
+            # the run's values bit for bit: pandas 3.1 parses exactly by default (and deprecates the
+            # option); before, only "round_trip" does
+            version = tuple(int(part) for part in pd.__version__.split(".")[:2])
+            exact = {} if version >= (3, 1) else {"float_precision": "round_trip"}
             frame = pd.read_csv(path, **exact)
             if "time_s" not in frame.columns:
                 raise InputError(f"{path}: no column time_s (not a run written by buccalmass simulate)")

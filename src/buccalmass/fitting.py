@@ -72,6 +72,7 @@ from .stimulus import Stimulus
 __all__ = [
     "Trace",
     "FreeParameter",
+    "FreeSpace",
     "FitProblem",
     "FitResult",
     "read_trace",
@@ -291,8 +292,55 @@ def parse_free(text: str) -> FreeParameter:
 # --------------------------------------------------------------------------- the problem
 
 
+class FreeSpace:
+    """What a problem that :func:`fit` solves derives from its ``free`` quantities (each with
+    ``name``, ``low``, ``high``), its ``traces`` and ``fit_offset``: names, counts, bounds, the data
+    and the map between the quantities and their scaled values in [0, 1] that the optimiser moves.
+    Shared by :class:`FitProblem` (parameters) and :class:`buccalmass.inference.InferProblem`
+    (the features of a motor pattern)."""
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        """Names of the free parameters."""
+        return tuple(f.name for f in self.free)
+
+    @property
+    def n_free(self) -> int:
+        return len(self.free)
+
+    @property
+    def n_fitted(self) -> int:
+        """Free parameters plus the offset, if fitted [-]."""
+        return self.n_free + int(self.fit_offset)
+
+    @property
+    def n_data(self) -> int:
+        return int(sum(t.time_s.size for t in self.traces))
+
+    @property
+    def low(self) -> np.ndarray:
+        return np.array([f.low for f in self.free])
+
+    @property
+    def high(self) -> np.ndarray:
+        return np.array([f.high for f in self.free])
+
+    @property
+    def data(self) -> np.ndarray:
+        """Every trace's positions, concatenated [m]."""
+        return np.concatenate([t.x_m for t in self.traces])
+
+    def physical(self, z) -> np.ndarray:
+        """Scaled values z in [0, 1] → parameter values (SI)."""
+        return self.low + np.asarray(z, dtype=float) * (self.high - self.low)
+
+    def scaled(self, theta) -> np.ndarray:
+        """Parameter values (SI) → scaled values."""
+        return (np.asarray(theta, dtype=float) - self.low) / (self.high - self.low)
+
+
 @dataclass(frozen=True)
-class FitProblem:
+class FitProblem(FreeSpace):
     """What to fit: traces with their stimuli, free parameters, the fixed rest.
 
     Parameters
@@ -342,45 +390,6 @@ class FitProblem:
                 )
         if self.n_data <= self.n_fitted:
             raise InputError(f"fit: {self.n_data} samples in all for {self.n_fitted} fitted quantities; give more data")
-
-    @property
-    def names(self) -> tuple[str, ...]:
-        """Names of the free parameters."""
-        return tuple(f.name for f in self.free)
-
-    @property
-    def n_free(self) -> int:
-        return len(self.free)
-
-    @property
-    def n_fitted(self) -> int:
-        """Free parameters plus the offset, if fitted [-]."""
-        return self.n_free + int(self.fit_offset)
-
-    @property
-    def n_data(self) -> int:
-        return int(sum(t.time_s.size for t in self.traces))
-
-    @property
-    def low(self) -> np.ndarray:
-        return np.array([f.low for f in self.free])
-
-    @property
-    def high(self) -> np.ndarray:
-        return np.array([f.high for f in self.free])
-
-    @property
-    def data(self) -> np.ndarray:
-        """Every trace's positions, concatenated [m]."""
-        return np.concatenate([t.x_m for t in self.traces])
-
-    def physical(self, z) -> np.ndarray:
-        """Scaled values z in [0, 1] → parameter values (SI)."""
-        return self.low + np.asarray(z, dtype=float) * (self.high - self.low)
-
-    def scaled(self, theta) -> np.ndarray:
-        """Parameter values (SI) → scaled values."""
-        return (np.asarray(theta, dtype=float) - self.low) / (self.high - self.low)
 
     def parameters(self, theta) -> Parameters:
         """The full parameter set with the free ones at ``theta`` (SI)."""

@@ -226,7 +226,7 @@ def parse_bound(text: str) -> tuple[str, tuple[float | None, float | None]]:
 # --------------------------------------------------------------------------- the problem
 
 
-class InferProblem:
+class InferProblem(F.FreeSpace):
     """A motor pattern to infer: traces of one behaviour, the pattern's description, free model
     parameters, the fixed rest.
 
@@ -280,41 +280,6 @@ class InferProblem:
         if self.n_data <= self.n_fitted:
             raise InputError(f"infer: {self.n_data} samples in all for {self.n_fitted} unknowns of the pattern; give more data "
                              f"(a longer or denser trace) or fewer bursts/intervals")
-
-    # the interface of fitting's machinery
-    @property
-    def names(self) -> tuple[str, ...]:
-        return tuple(f.name for f in self.free)
-
-    @property
-    def n_free(self) -> int:
-        return len(self.free)
-
-    @property
-    def n_fitted(self) -> int:
-        return self.n_free + int(self.fit_offset)
-
-    @property
-    def n_data(self) -> int:
-        return int(sum(t.time_s.size for t in self.traces))
-
-    @property
-    def low(self) -> np.ndarray:
-        return np.array([f.low for f in self.free])
-
-    @property
-    def high(self) -> np.ndarray:
-        return np.array([f.high for f in self.free])
-
-    @property
-    def data(self) -> np.ndarray:
-        return np.concatenate([t.x_m for t in self.traces])
-
-    def physical(self, z) -> np.ndarray:
-        return self.low + np.asarray(z, dtype=float) * (self.high - self.low)
-
-    def scaled(self, theta) -> np.ndarray:
-        return (np.asarray(theta, dtype=float) - self.low) / (self.high - self.low)
 
     def parameters(self, theta) -> Parameters:
         """The model parameters at ``theta`` (the free ones follow the features)."""

@@ -51,6 +51,7 @@ BAD_TRACES = {
     "not monotone": ("time_s,x_m\n0,0\n2,0\n1,0\n", "row 3, time_s: 1 s is not after row 2"),
     "repeated time": ("time_s,x_m\n0,0\n1,0\n1,0\n", "row 3, time_s"),
     "too few": ("time_s,x_m\n0,0\n1,0\n", "2 samples; a trace needs at least 3"),
+    "one": ("time_s,x_m\n0,0\n", "1 sample; a trace needs at least 3"),  # singular
     "negative time": ("time_s,x_m\n-1,0\n0,0\n1,0\n", "before the stimulus starts"),
     "no position": ("time_s,y_m\n0,0\n1,0\n2,0\n", "missing column 'x_m' or 'x_mm'"),
     "both units": ("time_s,x_m,x_mm\n0,0,0\n1,0,0\n2,0,0\n", "both x_m and x_mm"),

@@ -167,7 +167,7 @@ def make_trace(time_s, x_m, name: str = "trace") -> Trace:
     if t.size != x.size:
         raise InputError(f"{name}: {t.size} times but {x.size} positions")
     if t.size < MIN_TRACE_POINTS:
-        raise InputError(f"{name}: {t.size} samples; a trace needs at least {MIN_TRACE_POINTS}")
+        raise InputError(f"{name}: {t.size} sample{'' if t.size == 1 else 's'}; a trace needs at least {MIN_TRACE_POINTS}")
     for label, v in (("time_s", t), ("position", x)):
         bad = np.flatnonzero(~np.isfinite(v))
         if bad.size:

@@ -10,57 +10,19 @@ moved into place at the end.  Exit codes: 0 converged, 2 bad input (nothing writ
 
 from __future__ import annotations
 
-import contextlib
 import json
 import os
-import shutil
 import tempfile
 from pathlib import Path
-from typing import Iterator, List, Optional
+from typing import List, Optional
 
 import typer
 
 from ..cli import _params, app
 from ..errors import InputError
+from ..io import atomic_directory
 
 OUTPUT_FILES = ("fit.json", "fit.png", "params.json")
-
-
-@contextlib.contextmanager
-def _atomic_directory_fallback(path: Path) -> Iterator[Path]:
-    """A temporary folder beside ``path`` whose entries replace ``path``'s at the end.
-
-    Small stand-in for ``buccalmass.io.atomic_directory`` (issue 13), used only until that is
-    on main: same call, same result on success; on any exception nothing of ``path`` changes.
-    """
-    path = Path(path)
-    if path.exists() and not path.is_dir():
-        raise InputError(f"{path}: exists and is not a folder")
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = Path(tempfile.mkdtemp(prefix=f".{path.name}.", suffix=".part", dir=path.parent))
-    except OSError as exc:
-        raise InputError(f"{path}: cannot create the folder ({exc.strerror or exc})") from None
-    try:
-        yield tmp
-        mask = os.umask(0)
-        os.umask(mask)
-        os.chmod(tmp, 0o777 & ~mask)
-        if not path.exists():
-            os.replace(tmp, path)
-        else:
-            for entry in tmp.iterdir():
-                os.replace(entry, path / entry.name)
-    except OSError as exc:
-        raise InputError(f"{path}: cannot write ({exc.strerror or exc})") from None
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
-
-
-try:  # issue 13's helper once it is on main
-    from ..io import atomic_directory
-except ImportError:  # pragma: no cover - depends on the merge order
-    atomic_directory = _atomic_directory_fallback
 
 
 @app.command("fit")

@@ -84,7 +84,9 @@ def fit_command(
         (tmp / "params.json").write_text(json.dumps(overrides, indent=2) + "\n", encoding="utf-8")
         figure.savefig(tmp / "fit.png", format="png", dpi=110)
     summary = ", ".join(
-        f"{e.name} {e.estimate:.4g} ± {e.stderr:.2g} {e.unit} ({e.identified}{' with ' + e.partner if e.partner else ''})"
+        # the 95 % interval, numerical floor included (a bare standard error leaves the solver's error out)
+        f"{e.name} {e.estimate:.6g} {e.unit} (95 % {e.ci95[0]:.6g} to {e.ci95[1]:.6g}; {e.identified}"
+        f"{' with ' + e.partner if e.partner else ''})"
         for e in result.parameters
     )
     off = f", offset {result.offset_m * 1e3:+.3f} mm" if offset else ""

@@ -8,10 +8,17 @@ object.  Measured in this run, after a warm-up (compiled engine), on this machin
   3-6.5 s from an 8.5-s trace at 10-ms samples with 0.1 mm of noise; the issue's target is
   10 s on 2 cores;
 * ``search_wall_s``: the same without profiles (``profiles=False``: linearised intervals);
-* ``reference_batch_ms_per_member``: one simulation of the trace's pattern at the inference's
-  settings (rtol 1e-8, 5-ms grid) in a batch of 64, per member, and ``infer_in_batch_members``:
-  infer_wall_s over it (the inference's cost in batched simulations), ``evaluations``: model runs
-  it made (so ``evaluations x reference`` / ``infer_wall_s`` is the share of the engine);
+* ``engine_wall_s``: wall time spent inside the engine calls of the inference
+  (``fitting._engine_positions``, the one call to the solver, timed around every call in this
+  run), and ``engine_share``: engine_wall_s / infer_wall_s, the share of the inference that is
+  the engine (at most 1 by construction);
+* ``evaluations``: model runs the inference made (parameter sets; ``engine_calls``: batches);
+  ``engine_ms_per_evaluation``: engine_wall_s over them, the cost of a run as the inference
+  makes them (batches of its own sizes, the patterns its search visits, and the floor's
+  reference runs at rtol 1e-10 on a 1-ms grid among them);
+* ``reference_batch_ms_per_member``: one run of the trace's true pattern through the same
+  path (``fitting.model_positions``: quasi-static, rtol 1e-8, 5-ms grid, x only, arrays out) in a
+  batch of 64, per member: the cost of a typical member for comparison;
 * ``load_average``: the machine's 1-minute load when it ran (other work on the 2 cores inflates
   the wall times).
 """
@@ -37,26 +44,44 @@ def main() -> dict:
     ds = simulate(stim, form="quasi-static", tolerances=Tolerances(rtol=1e-10), save=SaveAt(dt=1e-2), duration=8.5)
     x = ds["x_m"].values + np.random.default_rng(0).normal(0.0, 1e-4, ds.sizes["time"])
     problem = I.InferProblem([F.make_trace(ds["time"].values, x, "bench")], I.BurstPattern())
-    qs = dict(form="quasi-static", tolerances=Tolerances(rtol=F.FIT_RTOL), save=SaveAt(dt=F.MODEL_DT), duration=8.5)
-    simulate([stim] * 64, **qs)  # warm-up: the engine compiled for batches
+    theta = np.array([{"i2_onset_s": 0.5, "i2_duration_s": 3.5, "i2_frequency_hz": 20.0, "i1i3_lag_s": 2.5,
+                        "i1i3_duration_s": 3.5, "i1i3_frequency_hz": 12.0}[n] for n in problem.names])
+    F.model_positions(problem, np.repeat(theta[None, :], 64, axis=0))  # warm-up: the engine compiled for batches
     t0 = time.perf_counter()
-    simulate([stim] * 64, **qs)
+    F.model_positions(problem, np.repeat(theta[None, :], 64, axis=0))
     per_member_ms = 1e3 * (time.perf_counter() - t0) / 64
-    t0, c0 = time.perf_counter(), time.process_time()
+    engine = {"s": 0.0, "calls": 0}
+    untimed = F._engine_positions
+
+    def timed(*args, **kwargs):
+        t = time.perf_counter()
+        try:
+            return untimed(*args, **kwargs)
+        finally:
+            engine["s"] += time.perf_counter() - t
+            engine["calls"] += 1
+
+    t0 = time.perf_counter()
     quick = I.infer(problem, profiles=False)
     search_s = time.perf_counter() - t0
-    t0, c0 = time.perf_counter(), time.process_time()
-    result = I.infer(problem)
-    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+    F._engine_positions = timed  # every model run of the inference passes through this one call
+    try:
+        t0, c0 = time.perf_counter(), time.process_time()
+        result = I.infer(problem)
+        wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+    finally:
+        F._engine_positions = untimed
     return {
         "infer_wall_s": round(wall, 2),
         "infer_cpu_s": round(cpu, 2),
         "search_wall_s": round(search_s, 2),
         "search_evaluations": quick.n_evaluations,
         "evaluations": result.n_evaluations,
+        "engine_calls": engine["calls"],
+        "engine_wall_s": round(engine["s"], 2),
+        "engine_share": round(engine["s"] / wall, 3),
+        "engine_ms_per_evaluation": round(1e3 * engine["s"] / result.n_evaluations, 3),
         "reference_batch_ms_per_member": round(per_member_ms, 3),
-        "infer_in_batch_members": round(1e3 * wall / per_member_ms),
-        "engine_share_estimate": round(result.n_evaluations * per_member_ms / 1e3 / wall, 2),
         "target_s": 10.0,
         "status": result.status,
         "load_average": os.getloadavg()[0],

@@ -12,6 +12,7 @@ import pytest
 from buccalmass import fitting as F
 from buccalmass import inference as I
 from buccalmass.errors import InputError
+from buccalmass.params import Parameters
 from buccalmass.solve import SaveAt, Tolerances, simulate
 from buccalmass.stimulus import read_stimulus_csv, square_pulses
 from cli_helpers import run_cli as run
@@ -224,3 +225,107 @@ def test_piecewise_pattern_follows_the_bursts():
     assert f[1:5].mean() > f[5:].mean() + 5.0  # the burst (0.5-2.5 s) against after it (2.5-4 s)
     assert np.all(np.array(i2["band_low_hz"]) >= 0.0) and np.all(np.array(i2["band_high_hz"]) <= 30.0)
     json.dumps(result.to_json())
+
+
+# --------------------------------------------------------------------------- several traces, --free
+
+
+def noisy_trace(seed, bursts=TRUE_BURSTS, duration=8.5, dt=1e-2, params=None, name=None):
+    """A trace of the pattern (engine at rtol 1e-10) with 0.1 mm of noise from ``seed``."""
+    if params is None:
+        t, x = clean_trace(bursts, duration=duration, dt=dt)
+    else:
+        ds = simulate(square_pulses(**bursts), params, form="quasi-static", tolerances=Tolerances(rtol=1e-10), save=SaveAt(dt=dt),
+                      duration=duration)
+        t, x = ds["time"].values, ds["x_m"].values
+    return t, x + np.random.default_rng(seed).normal(0.0, NOISE_M, x.size)
+
+
+@pytest.mark.slow
+def test_two_traces_of_one_pattern_recover_it_with_narrower_intervals():
+    """Two repeats of the known pattern (noise seeds 2 and 3): with both, every feature's 95 %
+    interval holds the truth, and every interval is narrower than with the first trace alone.
+    Independent noise on twice the samples scales a linearised interval by 1/sqrt(2) = 0.71
+    (the profile intervals measured from this code: 0.63-0.71); the bound 0.85 leaves room for
+    the profile's and the noise draw's own variation."""
+    one = [F.make_trace(*noisy_trace(2), "a")]
+    two = one + [F.make_trace(*noisy_trace(3), "b")]
+    r1 = I.infer(I.InferProblem(one, I.BurstPattern()))
+    r2 = I.infer(I.InferProblem(two, I.BurstPattern()))
+    assert r2.problem.n_data == 2 * r1.problem.n_data and r2.converged
+    for name, truth in TRUE_FEATURES.items():
+        lo, hi = r2.features[name]["ci95"]
+        assert lo <= truth <= hi, (name, r2.features[name])
+        lo1, hi1 = r1.features[name]["ci95"]
+        assert hi - lo < 0.85 * (hi1 - lo1), (name, r1.features[name]["ci95"], r2.features[name]["ci95"])
+
+
+def test_the_command_reads_several_traces(tmp_path, capsys):
+    """``--data a.csv --data b.csv``: both traces are fitted by one pattern (I2 20 Hz 0.5-2.5 s,
+    I1/I3 12 Hz 1.5-3.0 s, 3-s traces, noise seeds 6 and 7; linearised intervals for speed), and
+    infer.json lists both; the three outputs are written."""
+    bursts = {"i2": [(20.0, 0.5, 2.5)], "i1i3": [(12.0, 1.5, 3.0)]}
+    a = write_trace(tmp_path / "a.csv", *noisy_trace(6, bursts, duration=3.0, dt=2e-2))
+    b = write_trace(tmp_path / "b.csv", *noisy_trace(7, bursts, duration=3.0, dt=2e-2))
+    out = tmp_path / "out"
+    code, _, err = run(["infer", "--data", str(a), "--data", str(b), "--out", str(out), "--no-profiles", "--starts", "16"], capsys)
+    assert code == 0, err
+    assert sorted(p.name for p in out.iterdir()) == ["infer.json", "infer.png", "stimulus.csv"]
+    report = json.loads((out / "infer.json").read_text())
+    assert [t["samples"] for t in report["traces"]] == [151, 151] and report["n_data"] == 302
+    lo, hi = report["features"]["i2_onset_s"]["ci95"]
+    assert lo <= 0.5 <= hi, report["features"]["i2_onset_s"]
+    assert read_stimulus_csv(out / "stimulus.csv").end_s >= 3.0
+
+
+class _FromTruth(I.InferProblem):
+    """The problem with its first start at given values (the test of the intervals, not of the search)."""
+
+    def __init__(self, *args, start, **kwargs):
+        super().__init__(*args, **kwargs)
+        self._start = np.asarray(start, dtype=float)
+
+    def start_values(self):
+        return self._start
+
+
+FREE_TRUTH_N = 0.35  # i2_max_force of the trace (chosen for the test; default 0.24 N, bounds 0.2-0.5 N)
+
+
+@pytest.mark.slow
+def test_a_free_model_parameter_and_the_pattern_are_recovered_together():
+    """The known pattern made with i2_max_force 0.35 N, noise seed 2; the pattern and
+    ``--free i2_max_force=0.2:0.5`` fitted together, first start at the truth (a local fit, as
+    the coverage test: the intervals and verdicts with a free parameter are tested, the global
+    search is the next test).  The truth of the parameter and of every feature lies in its
+    95 % interval, and the parameter's entry in infer.json carries it.  The price of the free
+    force is identification: I2's tension is i2_max_force times its activation (eqs 5, 6a), so
+    a stronger I2 at a lower frequency moves the odontophore alike, and I2's frequency is no
+    longer identified alone (measured from this code: in combination, 95 % interval
+    12.0-30.0 Hz, against 1.7 Hz wide and identified with the force fixed; docs/inference.md)."""
+    t, x = noisy_trace(2, params=Parameters.default().replace(i2_max_force=FREE_TRUTH_N))
+    free = [F.parse_free("i2_max_force=0.2:0.5")]
+    truth = np.array([*TRUE_FEATURES.values(), FREE_TRUTH_N])
+    problem = _FromTruth([F.make_trace(t, x, "f")], I.BurstPattern(), free, start=truth)
+    assert problem.names == (*TRUE_FEATURES, "i2_max_force")
+    result = I.infer(problem)
+    for name, value in zip(problem.names[:-1], truth):
+        lo, hi = result.features[name]["ci95"]
+        assert lo <= value <= hi, (name, result.features[name])
+    entry = result.to_json()["model_parameters"]["i2_max_force"]
+    assert entry["ci95"][0] <= FREE_TRUTH_N <= entry["ci95"][1], entry
+    assert result.features["i2_frequency_hz"]["identified"] == "in_combination", result.features["i2_frequency_hz"]
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason="with --free i2_max_force the default multistart ends in a local minimum "
+                                       "(RSS 1.02e-5 m^2 against 8.55e-6 m^2 at the truth; docs/inference.md)")
+def test_the_default_search_with_a_free_parameter_finds_the_truths_basin():
+    """The same trace and free parameter from the default starts (32 Sobol, 3 refined): the
+    search should end at an RSS no larger than the truth's."""
+    t, x = noisy_trace(2, params=Parameters.default().replace(i2_max_force=FREE_TRUTH_N))
+    problem = I.InferProblem([F.make_trace(t, x, "f")], I.BurstPattern(), [F.parse_free("i2_max_force=0.2:0.5")])
+    result = I.infer(problem, profiles=False)
+    truth = np.array([*TRUE_FEATURES.values(), FREE_TRUTH_N])
+    model, ok = F.model_positions(problem, truth[None, :])
+    assert ok.all() and result.rss_m2 <= float(((model[0] - problem.data) ** 2).sum()) * 1.001

@@ -87,7 +87,9 @@ def test_earlier_output_survives_an_interrupted_rerun(tmp_path, command):
 @pytest.mark.slow  # a real process and a signal, like the rest of this file (CI's slow run)
 def test_sigterm_during_simulate(tmp_path):
     # the full form over a long stimulus runs for minutes: interrupted, nothing is written
-    proc = _start(["simulate", "--pulses", "i2=20@0-5", "--duration", "2000", "--out", "d/run.csv"], tmp_path)
+    # (--dt 0.1: 20,001 samples, inside the output budget; at the default 1 ms the command refuses
+    # the 3 GB output before it starts, exit 2)
+    proc = _start(["simulate", "--pulses", "i2=20@0-5", "--duration", "2000", "--dt", "0.1", "--out", "d/run.csv"], tmp_path)
     rc, _, err = _interrupt(proc, signal.SIGTERM, settle_s=0.5)
     assert rc == 143 and err == "buccalmass: interrupted; nothing written\n"
     assert list(tmp_path.iterdir()) == []

@@ -210,6 +210,22 @@ def _replace_entry(entry: Path, target: Path, folder: Path) -> None:
         os.replace(entry, target)
 
 
+def check_out_folder(out: Path, marker: str) -> None:
+    """Fail before any work if ``out`` cannot receive the outputs (a new folder, an empty one,
+    or one holding a previous output with ``marker``, e.g. ``fit.json``); writes nothing."""
+    if out.exists() and not out.is_dir():
+        raise InputError(f"--out {out}: exists and is not a folder")
+    if out.is_dir() and any(out.iterdir()) and not (out / marker).exists():
+        raise InputError(f"--out {out}: folder holds other files and no {marker}; choose a new or empty folder")
+    ancestor = out.parent.resolve()
+    while not ancestor.exists():
+        ancestor = ancestor.parent
+    try:  # a probe folder in the nearest existing ancestor, removed at once
+        os.rmdir(tempfile.mkdtemp(prefix=".buccalmass-probe.", dir=ancestor))
+    except OSError as exc:
+        raise InputError(f"--out {out}: cannot write in {ancestor} ({exc.strerror or exc})") from None
+
+
 def read_csv_text(path: str | Path, what: str, **options):
     """Read a CSV file as text columns (``pandas.DataFrame`` of ``str``, ``#`` comments skipped,
     column names stripped), with the package's one-line errors for a folder, a missing or empty

@@ -11,8 +11,6 @@ moved into place at the end.  Exit codes: 0 converged, 2 bad input (nothing writ
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 from pathlib import Path
 from typing import List, Optional
 
@@ -20,7 +18,7 @@ import typer
 
 from ..cli import _params, app
 from ..errors import InputError
-from ..io import atomic_directory
+from ..io import atomic_directory, check_out_folder
 
 OUTPUT_FILES = ("fit.json", "fit.png", "params.json")
 
@@ -43,17 +41,7 @@ def fit_command(
     from ..stimulus import parse_pulses, read_stimulus_csv
 
     # everything is checked before any work and before the output folder exists
-    if out.exists() and not out.is_dir():
-        raise InputError(f"--out {out}: exists and is not a folder")
-    if out.is_dir() and any(out.iterdir()) and not (out / "fit.json").exists():
-        raise InputError(f"--out {out}: folder holds other files and no fit.json; choose a new or empty folder")
-    ancestor = out.parent.resolve()
-    while not ancestor.exists():
-        ancestor = ancestor.parent
-    try:  # a probe folder in the nearest existing ancestor, removed at once
-        os.rmdir(tempfile.mkdtemp(prefix=".buccalmass-probe.", dir=ancestor))
-    except OSError as exc:
-        raise InputError(f"--out {out}: cannot write in {ancestor} ({exc.strerror or exc})") from None
+    check_out_folder(out, "fit.json")
     if stimulus and pulses:
         raise InputError("give either --stimulus or --pulses for the traces, not both")
     stimuli = [read_stimulus_csv(s) for s in stimulus] if stimulus else [parse_pulses(p) for p in (pulses or [])]

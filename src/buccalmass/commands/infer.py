@@ -10,8 +10,6 @@ written), 3 (:data:`buccalmass.fitting.EXIT_NOT_CONVERGED`) not converged (outpu
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 from pathlib import Path
 from typing import List, Optional
 
@@ -19,25 +17,9 @@ import typer
 
 from ..cli import _params, app
 from ..errors import InputError
-from ..io import atomic_directory
+from ..io import atomic_directory, check_out_folder
 
 OUTPUT_FILES = ("infer.json", "stimulus.csv", "infer.png")
-
-
-def check_out_folder(out: Path, marker: str) -> None:
-    """Fail before any work if ``out`` cannot receive the outputs (fit's rules: a new folder,
-    an empty one, or one holding a previous output with ``marker``)."""
-    if out.exists() and not out.is_dir():
-        raise InputError(f"--out {out}: exists and is not a folder")
-    if out.is_dir() and any(out.iterdir()) and not (out / marker).exists():
-        raise InputError(f"--out {out}: folder holds other files and no {marker}; choose a new or empty folder")
-    ancestor = out.parent.resolve()
-    while not ancestor.exists():
-        ancestor = ancestor.parent
-    try:  # a probe folder in the nearest existing ancestor, removed at once
-        os.rmdir(tempfile.mkdtemp(prefix=".buccalmass-probe.", dir=ancestor))
-    except OSError as exc:
-        raise InputError(f"--out {out}: cannot write in {ancestor} ({exc.strerror or exc})") from None
 
 
 def _bursts(text: str) -> tuple[int, int]:

@@ -48,6 +48,11 @@ def tube_radius(major_radius: float, ring_volume: float) -> float:
         Y [m].
     ring_volume : float
         V_I1I3 [m^3].
+
+    Returns
+    -------
+    float
+        r = sqrt(V_I1I3 / (2 pi**2 Y)) [m].
     """
     return math.sqrt(ring_volume / (2.0 * _PI * _PI * major_radius))  # [1] eq 2
 
@@ -58,6 +63,22 @@ def ring_radii(x: float, sphere_radius: float, ring_volume: float) -> tuple[floa
 
     Solves g(Y) = X**2 + Y**2 - (R + r(Y))**2 = 0 (eq 1 with r from eq 2) by
     safeguarded Newton iteration; g is increasing in Y, so the root is unique.
+
+    Parameters
+    ----------
+    x : float
+        Sphere position X [m] (centre of the sphere relative to the ring's plane).
+    sphere_radius : float
+        R [m].
+    ring_volume : float
+        V_I1I3 [m^3].
+
+    Returns
+    -------
+    y : float
+        Major radius Y [m].
+    r : float
+        Tube radius r [m].
     """
     R = sphere_radius
     # Bracket: g(lo) < 0 for Y -> 0 (r -> inf); g(hi) > 0 for Y = R + r(R) + |X|.
@@ -90,6 +111,26 @@ def ring_radius_slopes(x: float, y: float, r: float, sphere_radius: float) -> tu
     (docs/model.md, "Ring kinematics"):
 
         D = 2 Y**2 + (R + r) r,   dY/dX = -2 X Y / D,   dr/dX = -r/(2Y) dY/dX.
+
+    Parameters
+    ----------
+    x : float
+        Sphere position X [m].
+    y : float
+        Major radius Y [m] at ``x`` (:func:`ring_radii`).
+    r : float
+        Tube radius r [m] at ``x``.
+    sphere_radius : float
+        R [m].
+
+    Returns
+    -------
+    dy : float
+        dY/dX [-].
+    d2y : float
+        d2Y/dX2 [1/m].
+    dr : float
+        dr/dX [-].
     """
     R = sphere_radius
     D = 2.0 * y * y + (R + r) * r
@@ -154,7 +195,18 @@ def i2_geometry(x: float, y: float, r: float, dy: float, dr: float, sphere_radiu
 
 @njit(cache=True)
 def i1i3_length(y: float) -> float:
-    """I1/I3 length: the circumference of the ring's centre line, 2 pi Y [m]."""
+    """I1/I3 length: the circumference of the ring's centre line, 2 pi Y [m].
+
+    Parameters
+    ----------
+    y : float
+        Major radius Y [m].
+
+    Returns
+    -------
+    float
+        2 pi Y [m].
+    """
     return 2.0 * _PI * y
 
 

@@ -43,6 +43,24 @@ def activation_input(freq: float, a: float, b: float, c: float, u_min: float, th
 
     u = A - B exp(C freq), u >= u_min; u = u_min below ``threshold`` [Hz]
     (I1/I3's 5 Hz threshold; pass 0 for I2).  ``c`` is in [1/Hz].
+
+    Parameters
+    ----------
+    freq : float
+        Stimulation frequency [Hz].
+    a, b : float
+        A [-] and B [-] of eq 6a.
+    c : float
+        C [1/Hz] of eq 6a.
+    u_min : float
+        Lower bound of u [-].
+    threshold : float
+        Frequency below which u = ``u_min`` [Hz]; 0 for none.
+
+    Returns
+    -------
+    float
+        Neural input u [-].
     """
     if freq < threshold:
         return u_min
@@ -57,6 +75,24 @@ def activation_rate(state: float, u: float, beta: float, tau: float, floor: floa
     The lower bound a >= ``floor`` [-] (eq 6b: -a_0; I1/I3: its rest state,
     docs/model.md) is enforced by returning no further decrease at the bound.
     ``tau`` in [s].
+
+    Parameters
+    ----------
+    state : float
+        Activation state a [-].
+    u : float
+        Neural input u [-] (:func:`activation_input`).
+    beta : float
+        beta [-] of eq 6b.
+    tau : float
+        Time constant tau [s].
+    floor : float
+        Lower bound of a [-].
+
+    Returns
+    -------
+    float
+        da/dt [1/s].
     """
     rate = (u - (beta + (1.0 - beta) * u) * state) / tau  # [1] eq 6b
     if state <= floor and rate < 0.0:
@@ -66,7 +102,20 @@ def activation_rate(state: float, u: float, beta: float, tau: float, floor: floa
 
 @njit(cache=True)
 def active_fraction(state: float, a0: float) -> float:
-    """Act = a - a0, clipped to [0, 1] (eq 6c) [-]."""
+    """Act = a - a0, clipped to [0, 1] (eq 6c) [-].
+
+    Parameters
+    ----------
+    state : float
+        Activation state a [-].
+    a0 : float
+        Resting offset a_0 [-].
+
+    Returns
+    -------
+    float
+        Act [-], in [0, 1].
+    """
     return min(max(state - a0, 0.0), 1.0)  # [1] eq 6c
 
 
@@ -75,6 +124,16 @@ def length_tension_floor(g2: float, g3: float, g4: float) -> float:
     """Normalised length of the local minimum of eq 7 below the peak [-].
 
     Below it the cubic turns upward again and is not a length-tension curve.
+
+    Parameters
+    ----------
+    g2, g3, g4 : float
+        G_2, G_3, G_4 of eq 7 [-].
+
+    Returns
+    -------
+    float
+        The smaller root of d LT/dl = 0 [-].
     """
     # d/dl (G1 - G2 l + G3 l^2 - G4 l^3) = -G2 + 2 G3 l - 3 G4 l^2 = 0, smaller root
     disc = max(4.0 * g3 * g3 - 12.0 * g4 * g2, 0.0)
@@ -86,6 +145,18 @@ def length_tension(l: float, g1: float, g2: float, g3: float, g4: float) -> floa
     """Length-tension factor of eq 7 at normalised length ``l = L_m/L_opt`` [-] → [-].
 
     Peaks at about 1.0 at l = 1; main hump only, clipped at 0.
+
+    Parameters
+    ----------
+    l : float
+        Normalised length L_m/L_opt [-].
+    g1, g2, g3, g4 : float
+        G_1..G_4 of eq 7 [-].
+
+    Returns
+    -------
+    float
+        LT [-], >= 0; 0 below :func:`length_tension_floor`.
     """
     if l <= length_tension_floor(g2, g3, g4):
         return 0.0
@@ -106,7 +177,10 @@ def force_velocity(v: float, l_opt: float, h1: float, h2: float, h3: float) -> f
     h1, h2, h3 : float
         H_1 [-], H_2 [1/s], H_3 [s].
 
-    Returns a value in (1, 1 + H_1) when lengthening, in (0, 1] when shortening.
+    Returns
+    -------
+    float
+        FV [-]: in (1, 1 + H_1) when lengthening, in (0, 1] when shortening.
     """
     if v < 0.0:
         return 1.0 + h1 / (1.0 - l_opt * h2 / v)  # [1] eq 8a (sign as corrected in [1])
@@ -115,7 +189,22 @@ def force_velocity(v: float, l_opt: float, h1: float, h2: float, h3: float) -> f
 
 @njit(cache=True)
 def force_velocity_slope(v: float, l_opt: float, h1: float, h2: float, h3: float) -> float:
-    """d FV / d v of eqs 8a/8b [s/m]; negative everywhere (FV decreases with shortening velocity)."""
+    """d FV / d v of eqs 8a/8b [s/m]; negative everywhere (FV decreases with shortening velocity).
+
+    Parameters
+    ----------
+    v : float
+        Muscle shortening velocity [m/s] (positive = shortening).
+    l_opt : float
+        Optimal length [m].
+    h1, h2, h3 : float
+        H_1 [-], H_2 [1/s], H_3 [s].
+
+    Returns
+    -------
+    float
+        d FV/d v [s/m], < 0.
+    """
     if v < 0.0:
         a = l_opt * h2
         return -h1 * a / (a - v) ** 2  # d/dv of 1 + H1 (-v)/(a - v), eq 8a
@@ -125,11 +214,43 @@ def force_velocity_slope(v: float, l_opt: float, h1: float, h2: float, h3: float
 
 @njit(cache=True)
 def passive_tension(l: float, j1: float, j2: float, j3: float, j4: float) -> float:
-    """Passive tension factor of eq 9 at normalised length ``l`` [-] → [-], clipped at 0."""
+    """Passive tension factor of eq 9 at normalised length ``l`` [-] → [-], clipped at 0.
+
+    Parameters
+    ----------
+    l : float
+        Normalised length L_m/L_opt [-].
+    j1, j2, j3, j4 : float
+        J_1 [-], J_2 [-], J_3 [-], J_4 [-] of eq 9.
+
+    Returns
+    -------
+    float
+        max(J_1 + J_2 exp((l - J_3)/J_4), 0) [-].
+    """
     return max(j1 + j2 * math.exp((l - j3) / j4), 0.0)  # [1] eq 9
 
 
 @njit(cache=True)
 def muscle_tension(max_force: float, act: float, lt: float, fv: float, passive: float) -> float:
-    """Muscle tension, eq 5: F_o (Act LT FV + passive) [N] (per radian of sheet)."""
+    """Muscle tension, eq 5: F_o (Act LT FV + passive) [N] (per radian of sheet).
+
+    Parameters
+    ----------
+    max_force : float
+        F_o [N] (per radian of sheet).
+    act : float
+        Active fraction Act [-] (:func:`active_fraction`).
+    lt : float
+        Length-tension factor LT [-] (:func:`length_tension`).
+    fv : float
+        Force-velocity factor FV [-] (:func:`force_velocity`).
+    passive : float
+        Passive tension factor [-] (:func:`passive_tension`).
+
+    Returns
+    -------
+    float
+        Tension [N] (per radian of sheet).
+    """
     return max_force * (act * lt * fv + passive)  # [1] eq 5

@@ -54,7 +54,26 @@ class ParameterSpec:
     max_exclusive: bool = False
 
     def check(self, value: float, where: str = "") -> float:
-        """Return ``value`` as float if allowed, else raise :class:`InputError`."""
+        """Return ``value`` as float if allowed, else raise :class:`InputError`.
+
+        Parameters
+        ----------
+        value : float
+            The value to check, in this parameter's unit (:attr:`unit`, SI).
+        where : str
+            Prefix of the error message naming where the value came from (e.g. a file name and
+            ``": "``); empty for none.
+
+        Returns
+        -------
+        float
+            ``value`` as a float, in the parameter's unit.
+
+        Raises
+        ------
+        InputError
+            When ``value`` is not a finite number or lies outside [:attr:`min`, :attr:`max`].
+        """
         prefix = f"{where}parameter {self.name}"
         unit = "" if self.unit == "1" else f" {self.unit}"
         try:
@@ -87,7 +106,19 @@ _INDEX = {name: i for i, name in enumerate(PARAMETER_NAMES)}
 
 
 def record_array(params: "Sequence[Parameters]") -> np.recarray:
-    """The parameter sets as a record array (one record per set, fields by name)."""
+    """The parameter sets as a record array (one record per set, fields by name).
+
+    Parameters
+    ----------
+    params : sequence of Parameters
+        The parameter sets, n of them.
+
+    Returns
+    -------
+    numpy.recarray
+        Shape (n,), dtype :data:`PARAMETER_DTYPE`: one record per set, one float64 field per
+        parameter in SI units.
+    """
     out = np.empty(len(params), dtype=PARAMETER_DTYPE)
     flat = out.view(np.float64).reshape(len(params), len(PARAMETER_NAMES))
     for i, q in enumerate(params):
@@ -128,12 +159,24 @@ class Parameters:
 
     @classmethod
     def default(cls) -> "Parameters":
-        """Table 1 with the corrections of docs/model.md and the calibration."""
+        """Table 1 with the corrections of docs/model.md and the calibration.
+
+        Returns
+        -------
+        Parameters
+            The default set, labelled ``"default"`` (values in SI units).
+        """
         return cls(np.array([SPECS[n].value for n in PARAMETER_NAMES]), "default")
 
     @classmethod
     def printed(cls) -> "Parameters":
-        """Table 1 exactly as printed (misprints included), with the same calibration."""
+        """Table 1 exactly as printed (misprints included), with the same calibration.
+
+        Returns
+        -------
+        Parameters
+            The printed set, labelled ``"printed"`` (values in SI units).
+        """
         values = [SPECS[n].printed if SPECS[n].printed is not None else SPECS[n].value for n in PARAMETER_NAMES]
         return cls(np.array(values), "printed")
 
@@ -144,7 +187,24 @@ class Parameters:
             raise InputError(_unknown(name)) from None
 
     def replace(self, **changes: float) -> "Parameters":
-        """A copy with some values changed (validated)."""
+        """A copy with some values changed (validated).
+
+        Parameters
+        ----------
+        **changes : float
+            New values by parameter name, each in that parameter's SI unit (see
+            ``data/parameters.toml``); each is checked against its allowed range.
+
+        Returns
+        -------
+        Parameters
+            The copy; its label gains ``"+modified"`` when anything changed.
+
+        Raises
+        ------
+        InputError
+            For an unknown name (with the closest known names) or a value out of range.
+        """
         v = self.values.copy()
         for name, value in changes.items():
             if name not in SPECS:
@@ -153,11 +213,24 @@ class Parameters:
         return Parameters(v, self.label if not changes else f"{self.label}+modified")
 
     def as_dict(self) -> dict[str, float]:
-        """``{name: value}`` in SI units."""
+        """``{name: value}`` in SI units.
+
+        Returns
+        -------
+        dict of str to float
+            Every parameter by name, in table order, in SI units.
+        """
         return {n: float(x) for n, x in zip(PARAMETER_NAMES, self.values)}
 
     def table(self) -> dict[str, dict[str, Any]]:
-        """``{name: {value, unit, symbol, source}}`` (the ``params --json`` output)."""
+        """``{name: {value, unit, symbol, source}}`` (the ``params --json`` output).
+
+        Returns
+        -------
+        dict of str to dict
+            Per parameter name: ``value`` (SI), ``unit``, ``symbol``, ``source`` and, where ours
+            departs from Table 1, ``printed``.
+        """
         out = {}
         for n, x in zip(PARAMETER_NAMES, self.values):
             s = SPECS[n]
@@ -169,7 +242,27 @@ class Parameters:
 
     @classmethod
     def from_file(cls, path: str | Path, base: "Parameters | None" = None) -> "Parameters":
-        """Read overrides ``{name: value}`` from a JSON or TOML file."""
+        """Read overrides ``{name: value}`` from a JSON or TOML file.
+
+        Parameters
+        ----------
+        path : str or pathlib.Path
+            A ``.toml`` file (anything else is read as JSON) mapping parameter names to values in
+            SI units, or to tables with a ``value`` key.
+        base : Parameters, optional
+            The set the overrides apply to; :meth:`default` when None.
+
+        Returns
+        -------
+        Parameters
+            ``base`` with the file's values (validated).
+
+        Raises
+        ------
+        InputError
+            For a folder, an unreadable or malformed file, a file that is not a mapping, or an
+            unknown name or out-of-range value (the message starts with the path).
+        """
         path = Path(path)
         if path.is_dir():
             raise InputError(f"{path}: is a folder, not a parameter file")
@@ -205,6 +298,23 @@ def scale_hinge_stiffness(params: Parameters, factor: float) -> Parameters:
     >>> p = scale_hinge_stiffness(Parameters.default(), 1.2)
     >>> round(p["hinge_a2"] / Parameters.default()["hinge_a2"], 12)
     1.2
+
+    Parameters
+    ----------
+    params : Parameters
+        The set to scale.
+    factor : float
+        The multiplier of S0 [-], > 0.
+
+    Returns
+    -------
+    Parameters
+        ``params`` with the :data:`HINGE_STIFFNESS_PARAMETERS` multiplied by ``factor``.
+
+    Raises
+    ------
+    InputError
+        When ``factor`` is not a positive finite number.
     """
     if isinstance(factor, bool) or not (isinstance(factor, (int, float)) and math.isfinite(factor) and factor > 0):
         raise InputError(f"hinge stiffness factor must be a positive number, got {factor!r}")

@@ -72,7 +72,18 @@ def initial_state(p: np.record) -> np.ndarray:
     """The resting state: sphere at ``rest_position``, at rest, Maxwell element relaxed,
     both activation states at their unstimulated steady state, the lower bound of a
     (eq 6b with u = u_min: a decays to its bound): -a_0 for I2 (eq 6b),
-    ``i1i3_activation_floor`` (0) for I1/I3 (docs/model.md, "I1/I3 rest state")."""
+    ``i1i3_activation_floor`` (0) for I1/I3 (docs/model.md, "I1/I3 rest state").
+
+    Parameters
+    ----------
+    p : numpy.record
+        Parameter record (:attr:`buccalmass.params.Parameters.record`, SI units).
+
+    Returns
+    -------
+    numpy.ndarray
+        The state [X [m], V [m/s], a_I2 [-], a_I1I3 [-], F_M [N]], shape (N_STATE,).
+    """
     y = np.zeros(N_STATE)
     y[S_X] = p.rest_position
     y[S_A_I2] = -p.activation_offset
@@ -82,7 +93,22 @@ def initial_state(p: np.record) -> np.ndarray:
 
 @njit(cache=True)
 def activation_inputs(f_i2: float, f_i1i3: float, p) -> tuple[float, float]:
-    """Neural inputs (u_I2, u_I1I3) of eq 6a for frequencies [Hz] → ([-], [-])."""
+    """Neural inputs (u_I2, u_I1I3) of eq 6a for frequencies [Hz] → ([-], [-]).
+
+    Parameters
+    ----------
+    f_i2, f_i1i3 : float
+        Stimulation frequencies of I2 and I1/I3 [Hz].
+    p : numpy.record
+        Parameter record (:attr:`buccalmass.params.Parameters.record`, SI units).
+
+    Returns
+    -------
+    u_i2 : float
+        Neural input of I2 [-].
+    u_i1i3 : float
+        Neural input of I1/I3 [-] (u_min below its threshold frequency).
+    """
     a, c, umin = p.activation_max_input, p.activation_rate_constant, p.activation_input_min
     u2 = activation_input(f_i2, a, p.i2_activation_b, c, umin, 0.0)
     u13 = activation_input(f_i1i3, a, p.i1i3_activation_b, c, umin, p.i1i3_threshold_frequency)
@@ -90,7 +116,18 @@ def activation_inputs(f_i2: float, f_i1i3: float, p) -> tuple[float, float]:
 
 
 def initial_states(P) -> np.ndarray:
-    """:func:`initial_state` of every record of the parameter array ``P`` (members x N_STATE), as arrays."""
+    """:func:`initial_state` of every record of the parameter array ``P`` (members x N_STATE), as arrays.
+
+    Parameters
+    ----------
+    P : numpy.ndarray
+        Parameter records, shape (members,), dtype :data:`buccalmass.params.PARAMETER_DTYPE`.
+
+    Returns
+    -------
+    numpy.ndarray
+        States, shape (members, N_STATE), columns as :func:`initial_state`.
+    """
     y = np.zeros((len(P), N_STATE))
     y[:, S_X] = P["rest_position"]
     y[:, S_A_I2] = -P["activation_offset"]
@@ -104,6 +141,18 @@ def holding_inputs(act_i2: float, act_i1i3: float, p: np.record) -> tuple[float,
     Eq 6b is stationary at a = Act + a_0 when u = beta a / (1 - (1 - beta) a); with these
     inputs and that state, :func:`rhs_quasi_static` and :func:`rhs_full` integrate the model
     at constant activation (the equilibrium analyses of Fig 7).
+
+    Parameters
+    ----------
+    act_i2, act_i1i3 : float
+        Active fractions Act of I2 and I1/I3 [-], in [0, 1].
+    p : numpy.record
+        Parameter record (:attr:`buccalmass.params.Parameters.record`, SI units).
+
+    Returns
+    -------
+    u_i2, u_i1i3 : float
+        The holding inputs u [-] of I2 and I1/I3.
     """
     beta, a0 = p.activation_beta, p.activation_offset
     a2, a13 = act_i2 + a0, act_i1i3 + a0
@@ -111,7 +160,24 @@ def holding_inputs(act_i2: float, act_i1i3: float, p: np.record) -> tuple[float,
 
 
 def held_state(x: float, act_i2: float, act_i1i3: float, maxwell_force: float, p: np.record) -> np.ndarray:
-    """State at position ``x`` [m] at rest with activations held at ``act_*`` [-] and F_M [N]."""
+    """State at position ``x`` [m] at rest with activations held at ``act_*`` [-] and F_M [N].
+
+    Parameters
+    ----------
+    x : float
+        Sphere position X [m], anterior positive.
+    act_i2, act_i1i3 : float
+        Active fractions Act of I2 and I1/I3 [-], in [0, 1].
+    maxwell_force : float
+        Maxwell force F_M of the hinge [N].
+    p : numpy.record
+        Parameter record (:attr:`buccalmass.params.Parameters.record`, SI units).
+
+    Returns
+    -------
+    numpy.ndarray
+        The state, shape (N_STATE,): V = 0, a = Act + a_0.
+    """
     y = np.zeros(N_STATE)
     y[S_X] = x
     y[S_A_I2] = act_i2 + p.activation_offset
@@ -126,6 +192,26 @@ def net_force(x: float, v: float, act_i2: float, act_i1i3: float, maxwell_force:
 
     ``x`` [m], ``v`` [m/s], ``act_*`` [-], ``maxwell_force`` [N], ``w`` the hinge's
     protraction-branch weight [-].
+
+    Parameters
+    ----------
+    x : float
+        Sphere position X [m], anterior positive.
+    v : float
+        Sphere velocity dX/dt [m/s].
+    act_i2, act_i1i3 : float
+        Active fractions Act of I2 and I1/I3 [-], in [0, 1].
+    maxwell_force : float
+        Maxwell force F_M of the hinge [N].
+    w : float
+        Weight of the hinge's protraction branch [-] (:func:`buccalmass.hinge.protraction_weight`).
+    p : numpy.record
+        Parameter record (:attr:`buccalmass.params.Parameters.record`, SI units).
+
+    Returns
+    -------
+    float
+        f_I2 + f_I1I3 + f_hinge [N], anterior positive.
     """
     f_i2, f_i1i3, f_hinge, _, _, _ = axial_forces(x, v, act_i2, act_i1i3, maxwell_force, w, p)
     return f_i2 + f_i1i3 + f_hinge
@@ -192,6 +278,22 @@ def quasi_static_velocity(x: float, act_i2: float, act_i1i3: float, maxwell_forc
     forces) are computed once (:func:`buccalmass.forces.muscle_state`); the same
     forces as :func:`net_force`.  Returns NaN if no root is found within
     ``MAX_SPEED``.
+
+    Parameters
+    ----------
+    x : float
+        Sphere position X [m], anterior positive.
+    act_i2, act_i1i3 : float
+        Active fractions Act of I2 and I1/I3 [-], in [0, 1].
+    maxwell_force : float
+        Maxwell force F_M of the hinge [N].
+    p : numpy.record
+        Parameter record (:attr:`buccalmass.params.Parameters.record`, SI units).
+
+    Returns
+    -------
+    float
+        The balancing velocity [m/s]; 0 in the stick zone, NaN if none within ``MAX_SPEED``.
     """
     return quasi_static_velocity_loaded(x, act_i2, act_i1i3, maxwell_force, 0.0, 0.0, 0.0, p)
 
@@ -200,7 +302,7 @@ def quasi_static_velocity(x: float, act_i2: float, act_i1i3: float, maxwell_forc
 def quasi_static_velocity_loaded(
     x: float, act_i2: float, act_i1i3: float, maxwell_force: float, load_protracting: float, load_retracting: float, load_hold: float, p
 ) -> float:
-    """:func:`quasi_static_velocity` with an external axial force on the odontophore (closed loop, issue 14).
+    """:func:`quasi_static_velocity` with an external axial force on the odontophore (the closed loop).
 
     The load adds one term to the net axial force of eq 4 (anterior positive, like F1):
     ``load_protracting`` [N] while the sphere protracts (v > 0), ``load_retracting`` [N]
@@ -212,6 +314,28 @@ def quasi_static_velocity_loaded(
     velocity-independent on each branch), so the stick zone widens by ``load_hold``.
     Source of the term: the C++ kinetic model of the Chiel lab adds its seaweed force to
     the anterior axial force (CWRUChielLab/AplysiaFeedingKineticModel, line 979; no code copied).
+
+    Parameters
+    ----------
+    x : float
+        Sphere position X [m], anterior positive.
+    act_i2, act_i1i3 : float
+        Active fractions Act of I2 and I1/I3 [-], in [0, 1].
+    maxwell_force : float
+        Maxwell force F_M of the hinge [N].
+    load_protracting : float
+        External axial force while the sphere protracts [N], anterior positive.
+    load_retracting : float
+        External axial force while it retracts [N].
+    load_hold : float
+        Largest reaction against retraction at rest [N] (static friction).
+    p : numpy.record
+        Parameter record (:attr:`buccalmass.params.Parameters.record`, SI units).
+
+    Returns
+    -------
+    float
+        The balancing velocity [m/s] (as :func:`quasi_static_velocity`).
     """
     return quasi_static_velocity_of_state(muscle_state(x, act_i2, act_i1i3, p), x, maxwell_force, load_protracting, load_retracting,
                                           load_hold, p)
@@ -223,7 +347,30 @@ def quasi_static_velocity_of_state(state, x: float, maxwell_force: float, load_p
     """:func:`quasi_static_velocity_loaded` from the velocity-independent muscle terms ``state``
     (:func:`buccalmass.forces.muscle_state` at ``x`` [m]) [m/s]: for callers that need the
     geometry for more than the velocity (the compiled integrator's quadratures), so the ring's
-    Newton solve runs once per evaluation."""
+    Newton solve runs once per evaluation.
+
+    Parameters
+    ----------
+    state : MuscleState
+        The velocity-independent muscle terms at X (:func:`buccalmass.forces.muscle_state`).
+    x : float
+        Sphere position X [m], anterior positive.
+    maxwell_force : float
+        Maxwell force F_M of the hinge [N].
+    load_protracting : float
+        External axial force while the sphere protracts [N], anterior positive.
+    load_retracting : float
+        External axial force while it retracts [N].
+    load_hold : float
+        Largest reaction against retraction at rest [N] (static friction).
+    p : numpy.record
+        Parameter record (:attr:`buccalmass.params.Parameters.record`, SI units).
+
+    Returns
+    -------
+    float
+        The balancing velocity [m/s] (as :func:`quasi_static_velocity`).
+    """
     xh = x - p.hinge_zero_position
     elastic_p = hinge_elastic_force(xh, 1.0, p) - load_protracting  # the load acts like a (negative) spring force
     elastic_r = hinge_elastic_force(xh, 0.0, p)
@@ -253,7 +400,22 @@ def _common_rates(y, v, w, u_i2, u_i1i3, p, out):
 
 @njit(cache=True)
 def rhs_full(y, u_i2: float, u_i1i3: float, p):
-    """dy/dt of the full (inertial) form [SI per s]; smooth hinge switch."""
+    """dy/dt of the full (inertial) form [SI per s]; smooth hinge switch.
+
+    Parameters
+    ----------
+    y : numpy.ndarray
+        State [X [m], V [m/s], a_I2 [-], a_I1I3 [-], F_M [N]], shape (N_STATE,).
+    u_i2, u_i1i3 : float
+        Neural inputs u of I2 and I1/I3 [-] (eq 6a).
+    p : numpy.record
+        Parameter record (:attr:`buccalmass.params.Parameters.record`, SI units).
+
+    Returns
+    -------
+    numpy.ndarray
+        dy/dt, shape (N_STATE,): [m/s, m/s^2, 1/s, 1/s, N/s].
+    """
     out = np.empty(N_STATE)
     x, v = y[S_X], y[S_V]
     a0 = p.activation_offset
@@ -272,7 +434,22 @@ def rhs_full(y, u_i2: float, u_i1i3: float, p):
 
 @njit(cache=True)
 def rhs_quasi_static(y, u_i2: float, u_i1i3: float, p):
-    """dy/dt of the quasi-static (massless) form [SI per s]; exact hinge switch; dy[S_V]/dt = 0."""
+    """dy/dt of the quasi-static (massless) form [SI per s]; exact hinge switch; dy[S_V]/dt = 0.
+
+    Parameters
+    ----------
+    y : numpy.ndarray
+        State [X [m], V [m/s], a_I2 [-], a_I1I3 [-], F_M [N]], shape (N_STATE,).
+    u_i2, u_i1i3 : float
+        Neural inputs u of I2 and I1/I3 [-] (eq 6a).
+    p : numpy.record
+        Parameter record (:attr:`buccalmass.params.Parameters.record`, SI units).
+
+    Returns
+    -------
+    numpy.ndarray
+        dy/dt, shape (N_STATE,): [m/s, 0, 1/s, 1/s, N/s].
+    """
     out = np.empty(N_STATE)
     a0 = p.activation_offset
     v = quasi_static_velocity(y[S_X], active_fraction(y[S_A_I2], a0), active_fraction(y[S_A_I1I3], a0), y[S_FM], p)
@@ -285,7 +462,28 @@ def rhs_quasi_static(y, u_i2: float, u_i1i3: float, p):
 @njit(cache=True)
 def rhs_quasi_static_loaded(y, u_i2: float, u_i1i3: float, load_protracting: float, load_retracting: float, load_hold: float, p):
     """:func:`rhs_quasi_static` with an external load on the odontophore [SI per s]
-    (:func:`quasi_static_velocity_loaded` for the meaning of the three load values [N])."""
+    (:func:`quasi_static_velocity_loaded` for the meaning of the three load values [N]).
+
+    Parameters
+    ----------
+    y : numpy.ndarray
+        State [X [m], V [m/s], a_I2 [-], a_I1I3 [-], F_M [N]], shape (N_STATE,).
+    u_i2, u_i1i3 : float
+        Neural inputs u of I2 and I1/I3 [-] (eq 6a).
+    load_protracting : float
+        External axial force while the sphere protracts [N], anterior positive.
+    load_retracting : float
+        External axial force while it retracts [N].
+    load_hold : float
+        Largest reaction against retraction at rest [N] (static friction).
+    p : numpy.record
+        Parameter record (:attr:`buccalmass.params.Parameters.record`, SI units).
+
+    Returns
+    -------
+    numpy.ndarray
+        dy/dt, shape (N_STATE,): [m/s, 0, 1/s, 1/s, N/s].
+    """
     out = np.empty(N_STATE)
     a0 = p.activation_offset
     v = quasi_static_velocity_loaded(
@@ -299,19 +497,64 @@ def rhs_quasi_static_loaded(y, u_i2: float, u_i1i3: float, load_protracting: flo
 
 @njit(cache=True)
 def rhs_full_at(y, u_i2: float, u_i1i3: float, rows):
-    """:func:`rhs_full` with the parameters as a one-element array (:attr:`Parameters.row`): fast from Python."""
+    """:func:`rhs_full` with the parameters as a one-element array (:attr:`Parameters.row`): fast from Python.
+
+    Parameters
+    ----------
+    y : numpy.ndarray
+        State [X [m], V [m/s], a_I2 [-], a_I1I3 [-], F_M [N]], shape (N_STATE,).
+    u_i2, u_i1i3 : float
+        Neural inputs u of I2 and I1/I3 [-] (eq 6a).
+    rows : numpy.ndarray
+        Parameter records, shape (1,) (:attr:`buccalmass.params.Parameters.row`).
+
+    Returns
+    -------
+    numpy.ndarray
+        dy/dt, shape (N_STATE,), as :func:`rhs_full`.
+    """
     return rhs_full(y, u_i2, u_i1i3, rows[0])
 
 
 @njit(cache=True)
 def rhs_quasi_static_at(y, u_i2: float, u_i1i3: float, rows):
-    """:func:`rhs_quasi_static` with the parameters as a one-element array (:attr:`Parameters.row`): fast from Python."""
+    """:func:`rhs_quasi_static` with the parameters as a one-element array (:attr:`Parameters.row`): fast from Python.
+
+    Parameters
+    ----------
+    y : numpy.ndarray
+        State [X [m], V [m/s], a_I2 [-], a_I1I3 [-], F_M [N]], shape (N_STATE,).
+    u_i2, u_i1i3 : float
+        Neural inputs u of I2 and I1/I3 [-] (eq 6a).
+    rows : numpy.ndarray
+        Parameter records, shape (1,) (:attr:`buccalmass.params.Parameters.row`).
+
+    Returns
+    -------
+    numpy.ndarray
+        dy/dt, shape (N_STATE,), as :func:`rhs_quasi_static`.
+    """
     return rhs_quasi_static(y, u_i2, u_i1i3, rows[0])
 
 
 @njit(cache=True)
 def state_velocity(y, full: bool, p) -> float:
-    """The sphere's velocity in state ``y`` [m/s]: y[S_V] (full) or the force balance."""
+    """The sphere's velocity in state ``y`` [m/s]: y[S_V] (full) or the force balance.
+
+    Parameters
+    ----------
+    y : numpy.ndarray
+        State [X [m], V [m/s], a_I2 [-], a_I1I3 [-], F_M [N]], shape (N_STATE,).
+    full : bool
+        True for the full (inertial) form, False for the quasi-static form.
+    p : numpy.record
+        Parameter record (:attr:`buccalmass.params.Parameters.record`, SI units).
+
+    Returns
+    -------
+    float
+        Sphere velocity [m/s].
+    """
     if full:
         return y[S_V]
     a0 = p.activation_offset
@@ -343,6 +586,20 @@ def sample_outputs(states, full: bool, p):
     f_hinge [N], l_I2/L_opt [-], l_I1I3/L_opt [-], and the active part of f_i1i3 [N]
     (:func:`buccalmass.forces.i1i3_active_axial_force`).  In the quasi-static
     form's stick zone (v = 0) the hinge force is the reaction that balances the muscles.
+
+    Parameters
+    ----------
+    states : numpy.ndarray
+        States, shape (n, N_STATE).
+    full : bool
+        True for the full (inertial) form, False for the quasi-static form.
+    p : numpy.record
+        Parameter record (:attr:`buccalmass.params.Parameters.record`, SI units).
+
+    Returns
+    -------
+    numpy.ndarray
+        Shape (n, len(SAMPLE_COLUMNS)), units as listed above.
     """
     out = np.empty((states.shape[0], len(SAMPLE_COLUMNS)))
     sample_outputs_into(states, full, p, out)
@@ -351,7 +608,19 @@ def sample_outputs(states, full: bool, p):
 
 @njit(cache=True)
 def sample_outputs_into(states, full: bool, p, out) -> None:
-    """:func:`sample_outputs` written into ``out`` (n x 11, e.g. a view of a larger array)."""
+    """:func:`sample_outputs` written into ``out`` (n x 11, e.g. a view of a larger array).
+
+    Parameters
+    ----------
+    states : numpy.ndarray
+        States, shape (n, N_STATE).
+    full : bool
+        True for the full (inertial) form, False for the quasi-static form.
+    p : numpy.record
+        Parameter record (:attr:`buccalmass.params.Parameters.record`, SI units).
+    out : numpy.ndarray
+        Written in place, shape (n, len(SAMPLE_COLUMNS)).
+    """
     n = states.shape[0]
     for i in range(n):
         y = states[i]
@@ -366,6 +635,21 @@ def sample_row_into(y, v: float, full: bool, load: float, p, row) -> None:
     Filippov stick zone) the hinge force is the reaction that balances the muscles and the
     external ``load`` [N] (0 in the open loop; the closed loop's load on the odontophore).
     The one place that computes the derived outputs of a state, for the open and the closed loop.
+
+    Parameters
+    ----------
+    y : numpy.ndarray
+        State [X [m], V [m/s], a_I2 [-], a_I1I3 [-], F_M [N]], shape (N_STATE,).
+    v : float
+        Sphere velocity dX/dt [m/s].
+    full : bool
+        True for the full (inertial) form, False for the quasi-static form.
+    load : float
+        External axial force on the odontophore [N] (quasi-static stick zone only).
+    p : numpy.record
+        Parameter record (:attr:`buccalmass.params.Parameters.record`, SI units).
+    row : numpy.ndarray
+        Written in place, shape (len(SAMPLE_COLUMNS),).
     """
     a0 = p.activation_offset
     act_i2 = active_fraction(y[S_A_I2], a0)

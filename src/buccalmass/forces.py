@@ -59,13 +59,39 @@ AxialForces = namedtuple("AxialForces", "f_i2 f_i1i3 f_hinge y dy d2y")
 
 @njit(cache=True)
 def i2_normalised_length(model_length: float, p) -> float:
-    """Renormalised I2 length over L_I2opt, eq 10: K1 L/L_opt + K2 [-]."""
+    """Renormalised I2 length over L_I2opt, eq 10: K1 L/L_opt + K2 [-].
+
+    Parameters
+    ----------
+    model_length : float
+        I2 length L of the model's geometry [m].
+    p : numpy.record
+        Parameter record (:attr:`buccalmass.params.Parameters.record`, SI units).
+
+    Returns
+    -------
+    float
+        l_I2 = K1 L/L_I2opt + K2 [-].
+    """
     return p.i2_length_gain * model_length / p.i2_optimal_length + p.i2_length_offset  # [1] eq 10
 
 
 @njit(cache=True)
 def i1i3_normalised_length(y: float, p) -> float:
-    """I1/I3 length over L_I1I3opt: 2 pi Y / L_opt [-]."""
+    """I1/I3 length over L_I1I3opt: 2 pi Y / L_opt [-].
+
+    Parameters
+    ----------
+    y : float
+        Major radius Y of the ring [m].
+    p : numpy.record
+        Parameter record (:attr:`buccalmass.params.Parameters.record`, SI units).
+
+    Returns
+    -------
+    float
+        l_I1I3 [-].
+    """
     return i1i3_length(y) / p.i1i3_optimal_length
 
 
@@ -75,13 +101,40 @@ def i2_mechanical_advantage(x: float, y: float, phi: float) -> float:
 
     Direct pull cos(phi) (eq 11a) plus the squeeze sin(phi) (eq 11b) passed to the
     sphere through the ring as X/Y.
+
+    Parameters
+    ----------
+    x : float
+        Sphere position X [m], anterior positive.
+    y : float
+        Major radius Y of the ring [m].
+    phi : float
+        Angle phi of I2 to the axis [rad].
+
+    Returns
+    -------
+    float
+        cos(phi) + sin(phi) X/Y [-].
     """
     return math.cos(phi) + math.sin(phi) * x / y
 
 
 @njit(cache=True)
 def i1i3_mechanical_advantage(x: float, y: float) -> float:
-    """Axial force on the sphere per unit of 2 pi T_I1I3: X / Y [-] (Fig 4e), X and Y in [m]."""
+    """Axial force on the sphere per unit of 2 pi T_I1I3: X / Y [-] (Fig 4e), X and Y in [m].
+
+    Parameters
+    ----------
+    x : float
+        Sphere position X [m], anterior positive.
+    y : float
+        Major radius Y of the ring [m].
+
+    Returns
+    -------
+    float
+        X/Y [-].
+    """
     return x / y
 
 
@@ -91,6 +144,18 @@ def kinematics(x: float, p):
 
     Returns a :data:`Kinematics` (Y [m], r [m], dY/dX [-], d2Y/dX2 [1/m], phi [rad],
     dL_I2/dX [-], l_I2 [-], l_I1I3 [-]); l are the lengths over their optimal lengths.
+
+    Parameters
+    ----------
+    x : float
+        Sphere position X [m], anterior positive.
+    p : numpy.record
+        Parameter record (:attr:`buccalmass.params.Parameters.record`, SI units).
+
+    Returns
+    -------
+    Kinematics
+        The named tuple above.
     """
     R = p.sphere_radius
     y, r = ring_radii(x, R, p.ring_volume)
@@ -111,6 +176,15 @@ def muscle_state(x: float, act_i2: float, act_i1i3: float, p):
     with ``c_active = 2 pi F_o Act LT MA`` [N], ``c_passive = 2 pi F_o P MA`` [N]
     and ``k`` the muscle's shortening velocity per unit sphere velocity [-]
     (I2: -K1 dL_I2/dX, eq 10; I1/I3: -2 pi dY/dX).
+
+    Parameters
+    ----------
+    x : float
+        Sphere position X [m], anterior positive.
+    act_i2, act_i1i3 : float
+        Active fractions Act of I2 and I1/I3 [-], in [0, 1].
+    p : numpy.record
+        Parameter record (:attr:`buccalmass.params.Parameters.record`, SI units).
 
     Returns
     -------
@@ -142,7 +216,24 @@ def muscle_state(x: float, act_i2: float, act_i1i3: float, p):
 
 @njit(cache=True)
 def muscle_axial_forces(state, v: float, p) -> tuple[float, float]:
-    """(f_I2, f_I1I3): the muscles' axial forces on the sphere at velocity ``v`` [m/s] → [N]."""
+    """(f_I2, f_I1I3): the muscles' axial forces on the sphere at velocity ``v`` [m/s] → [N].
+
+    Parameters
+    ----------
+    state : MuscleState
+        The velocity-independent muscle terms at X (:func:`buccalmass.forces.muscle_state`).
+    v : float
+        Sphere velocity dX/dt [m/s].
+    p : numpy.record
+        Parameter record (:attr:`buccalmass.params.Parameters.record`, SI units).
+
+    Returns
+    -------
+    f_i2 : float
+        I2's axial force on the sphere [N], anterior positive.
+    f_i1i3 : float
+        I1/I3's axial force on the sphere [N].
+    """
     h1, h2, h3 = p.force_velocity_h1, p.force_velocity_h2, p.force_velocity_h3
     f_i2 = state.c_active_i2 * force_velocity(state.k_i2 * v, p.i2_optimal_length, h1, h2, h3) + state.c_passive_i2  # [1] eq 8
     f_i1i3 = state.c_active_i1i3 * force_velocity(state.k_i1i3 * v, p.i1i3_optimal_length, h1, h2, h3) + state.c_passive_i1i3
@@ -159,6 +250,20 @@ def i1i3_active_axial_force(state, v: float, p) -> float:
     (:func:`buccalmass.dynamics.sample_outputs`, integrated by
     :func:`buccalmass.summary.active_summary`) and the compiled integrator's
     ``i1i3_active_impulse_ns`` quadrature (:mod:`buccalmass.dopri`) both call it.
+
+    Parameters
+    ----------
+    state : MuscleState
+        The velocity-independent muscle terms at X (:func:`buccalmass.forces.muscle_state`).
+    v : float
+        Sphere velocity dX/dt [m/s].
+    p : numpy.record
+        Parameter record (:attr:`buccalmass.params.Parameters.record`, SI units).
+
+    Returns
+    -------
+    float
+        The active part of f_I1I3 [N].
     """
     h1, h2, h3 = p.force_velocity_h1, p.force_velocity_h2, p.force_velocity_h3
     return state.c_active_i1i3 * force_velocity(state.k_i1i3 * v, p.i1i3_optimal_length, h1, h2, h3)  # [1] eqs 5, 8, 11b
@@ -166,7 +271,22 @@ def i1i3_active_axial_force(state, v: float, p) -> float:
 
 @njit(cache=True)
 def muscle_axial_force_slope(state, v: float, p) -> float:
-    """d(f_I2 + f_I1I3)/dV at velocity ``v`` [N s/m] (<= 0 where the mechanical advantages are positive)."""
+    """d(f_I2 + f_I1I3)/dV at velocity ``v`` [N s/m] (<= 0 where the mechanical advantages are positive).
+
+    Parameters
+    ----------
+    state : MuscleState
+        The velocity-independent muscle terms at X (:func:`buccalmass.forces.muscle_state`).
+    v : float
+        Sphere velocity dX/dt [m/s].
+    p : numpy.record
+        Parameter record (:attr:`buccalmass.params.Parameters.record`, SI units).
+
+    Returns
+    -------
+    float
+        d(f_I2 + f_I1I3)/dV [N s/m].
+    """
     h1, h2, h3 = p.force_velocity_h1, p.force_velocity_h2, p.force_velocity_h3
     k2, k3 = state.k_i2, state.k_i1i3
     return state.c_active_i2 * k2 * force_velocity_slope(k2 * v, p.i2_optimal_length, h1, h2, h3) + state.c_active_i1i3 * k3 * force_velocity_slope(
@@ -177,6 +297,17 @@ def muscle_axial_force_slope(state, v: float, p) -> float:
 @njit(cache=True)
 def muscle_forces(x: float, v: float, act_i2: float, act_i1i3: float, p):
     """Geometry and muscle tensions of the state (X [m], dX/dt [m/s], Act_I2, Act_I1I3).
+
+    Parameters
+    ----------
+    x : float
+        Sphere position X [m], anterior positive.
+    v : float
+        Sphere velocity dX/dt [m/s].
+    act_i2, act_i1i3 : float
+        Active fractions Act of I2 and I1/I3 [-], in [0, 1].
+    p : numpy.record
+        Parameter record (:attr:`buccalmass.params.Parameters.record`, SI units).
 
     Returns
     -------
@@ -209,6 +340,21 @@ def axial_forces(x: float, v: float, act_i2: float, act_i1i3: float, maxwell_for
     ``maxwell_force`` F_M [N], ``w`` the weight of the hinge's protraction branch [-]
     (:func:`buccalmass.hinge.protraction_weight`), ``p`` the parameter record
     (:attr:`buccalmass.params.Parameters.record`).
+
+    Parameters
+    ----------
+    x : float
+        Sphere position X [m], anterior positive.
+    v : float
+        Sphere velocity dX/dt [m/s].
+    act_i2, act_i1i3 : float
+        Active fractions Act of I2 and I1/I3 [-], in [0, 1].
+    maxwell_force : float
+        Maxwell force F_M of the hinge [N].
+    w : float
+        Weight of the hinge's protraction branch [-] (:func:`buccalmass.hinge.protraction_weight`).
+    p : numpy.record
+        Parameter record (:attr:`buccalmass.params.Parameters.record`, SI units).
 
     Returns
     -------

@@ -61,6 +61,19 @@ class Calibration:
     i2_limit_bml: float
 
     def apply(self, params: Parameters) -> Parameters:
+        """``params`` with the calibrated BML, X_h0 and X_rest.
+
+        Parameters
+        ----------
+        params : Parameters
+            The set to calibrate.
+
+        Returns
+        -------
+        Parameters
+            ``params`` with ``buccal_mass_length``, ``hinge_zero_position`` and ``rest_position``
+            [m] replaced by this calibration's values.
+        """
         return params.replace(
             buccal_mass_length=self.buccal_mass_length,
             hinge_zero_position=self.hinge_zero_position,
@@ -69,7 +82,22 @@ class Calibration:
 
 
 def rest_net_force(params: Parameters, x: float | None = None, branch_weight: float = 1.0) -> float:
-    """Net axial force [N] on the unstimulated sphere at rest (v = 0, F_M = 0) at ``x`` [m]."""
+    """Net axial force [N] on the unstimulated sphere at rest (v = 0, F_M = 0) at ``x`` [m].
+
+    Parameters
+    ----------
+    params : Parameters
+        The parameter set.
+    x : float, optional
+        Sphere position [m]; the set's ``rest_position`` when None.
+    branch_weight : float
+        Weight of the hinge's protraction branch [-] (1: protraction, 0: retraction).
+
+    Returns
+    -------
+    float
+        Net axial force [N], anterior positive (condition 1 holds where it is 0).
+    """
     p = params.record
     x = p.rest_position if x is None else x
     return net_force(x, 0.0, 0.0, 0.0, 0.0, branch_weight, p)
@@ -91,7 +119,25 @@ def _candidate(params: Parameters, rest: float) -> Parameters:
 
 
 def calibrate(params: Parameters | None = None, search_m: tuple[float, float] = (-3.8e-3, -6.0e-3)) -> Calibration:
-    """Solve conditions 1-3 for (BML, X_h0, X_rest), all other parameters as given."""
+    """Solve conditions 1-3 for (BML, X_h0, X_rest), all other parameters as given.
+
+    Parameters
+    ----------
+    params : Parameters, optional
+        The other parameters; :meth:`Parameters.default` when None.
+    search_m : tuple of float
+        Interval of rest positions searched [m] (23 grid points, then Brent's method).
+
+    Returns
+    -------
+    Calibration
+        The three values [m] and the residuals of the three conditions.
+
+    Raises
+    ------
+    ValueError
+        When no rest position in ``search_m`` satisfies condition 3.
+    """
     params = params or Parameters.default()
 
     def residual(rest: float) -> float:

@@ -131,6 +131,26 @@ def build_arrays(courses: Mapping[str, np.ndarray], summary: Mapping[str, np.nda
     events), names in :data:`EVENT_LOG`.  The one place that orders and types the outputs:
     :func:`build_dataset` wraps these arrays, and code that must not import xarray (a sweep's
     workers, a CSV writer) takes them as they are.
+
+    Parameters
+    ----------
+    courses : mapping of str to numpy.ndarray
+        Time courses, each shape (members, times), in the schema's units.
+    summary : mapping of str to numpy.ndarray
+        Summary values, each shape (members,).
+    events : mapping of str to numpy.ndarray, optional
+        Event logs, each shape (members, events).
+
+    Returns
+    -------
+    dict of str to numpy.ndarray
+        Every given variable, courses then summary then events in the schema's order, each
+        with its schema dtype.
+
+    Raises
+    ------
+    KeyError
+        For a name not in the schema.
     """
     events = events or {}
     unknown = (sorted(set(courses) - {v.name for v in _COURSES}) + sorted(set(summary) - {v.name for v in _SUMMARIES})
@@ -174,6 +194,12 @@ def build_dataset(
         Event log name → array (members x events); names in :data:`EVENT_LOG` (closed loop).
     coords : mapping, optional
         Further coordinates (name → (dims, values, attributes)), e.g. the controller's ``neuron``.
+
+    Returns
+    -------
+    xarray.Dataset
+        The variables with their schema attributes (units, long names), coordinates ``time``
+        [s] and, unless ``single``, ``member``.
     """
     import xarray as xr  # here, not at import: the sweep command's process never builds a Dataset
 

@@ -44,13 +44,43 @@ _MESSAGES = (
 
 
 def name(code: int) -> str:
-    """The ``status`` of outcome ``code``."""
+    """The ``status`` of outcome ``code``.
+
+    Parameters
+    ----------
+    code : int
+        An outcome code (``OK``, ``MAX_STEPS``, ...).
+
+    Returns
+    -------
+    str
+        Its entry of :data:`NAMES`.
+    """
     return NAMES[int(code)]
 
 
 def message(code: int, *, t: float = math.nan, max_steps: int | None = None, gap: float = math.nan, detail: str = "") -> str:
     """The one message of outcome ``code``: ``t`` the time of the failure [s], ``max_steps`` the
     step limit in force, ``gap`` the longest time without a neuron change [s], ``detail`` the
-    text of a ``solver_failed`` (a SciPy solver's own reason)."""
+    text of a ``solver_failed`` (a SciPy solver's own reason).
+
+    Parameters
+    ----------
+    code : int
+        An outcome code.
+    t : float
+        Time of the failure [s].
+    max_steps : int, optional
+        The step limit in force [-]; printed as ``?`` when None.
+    gap : float
+        Longest time without a neuron change [s] (``stalled``).
+    detail : str
+        The solver's own reason (``solver_failed``).
+
+    Returns
+    -------
+    str
+        The message, one line.
+    """
     limit = "?" if max_steps is None else f"{int(max_steps):,}"
     return _MESSAGES[int(code)].format(t=t, max_steps=limit, gap=gap, detail=detail)

@@ -118,7 +118,13 @@ class Stimulus:
         return (np.where(inside, self.i2_hz[kk], 0.0), np.where(inside, self.i1i3_hz[kk], 0.0))
 
     def to_frame(self):
-        """The breakpoints as a :class:`pandas.DataFrame` with the CSV column names."""
+        """The breakpoints as a :class:`pandas.DataFrame` with the CSV column names.
+
+        Returns
+        -------
+        pandas.DataFrame
+            One row per breakpoint; columns ``time_s`` [s], ``i2_hz`` [Hz], ``i1i3_hz`` [Hz].
+        """
         import pandas as pd
 
         return pd.DataFrame({name: getattr(self, name) for name in STIMULUS_COLUMNS})
@@ -128,6 +134,13 @@ class Stimulus:
 
         ``provenance`` (:func:`buccalmass.provenance.provenance`) is written beside it
         as ``<file>.provenance.json``.
+
+        Parameters
+        ----------
+        path : str or pathlib.Path
+            The CSV file to write.
+        provenance : dict, optional
+            The provenance record for the sidecar; no sidecar when None.
         """
         from .provenance import atomic_path_with_sidecar
 
@@ -151,6 +164,18 @@ def square_pulses(
     >>> s = square_pulses(i2=[(20.0, 0.0, 5.0)], i1i3=[(20.0, 3.0, 8.5)])
     >>> s.time_s.tolist(), s.i2_hz.tolist(), s.i1i3_hz.tolist()
     ([0.0, 3.0, 5.0, 8.5], [20.0, 20.0, 0.0, 0.0], [0.0, 20.0, 20.0, 0.0])
+
+    Returns
+    -------
+    Stimulus
+        Breakpoints at 0 and at every pulse start and end [s], each muscle's frequency [Hz]
+        constant from one breakpoint to the next (0 between pulses).
+
+    Raises
+    ------
+    InputError
+        For a non-finite value, a frequency outside [0, MAX_FREQUENCY_HZ], an end not after
+        its start or a negative start, or overlapping pulses of one muscle.
     """
     pulses = {"i2": list(i2), "i1i3": list(i1i3)}
     times = {0.0}

@@ -45,13 +45,45 @@ SUMMARY_UNITS = {
 def moves_peak_time(x_bml: float, anchor_bml: float) -> bool:
     """The plateau rule: does a sample at ``x_bml`` [BML] move the peak time set by the
     sample at ``anchor_bml`` [BML]?  The one definition; the compiled integrator
-    (:mod:`buccalmass.dopri`) calls it on every output sample it interpolates."""
+    (:mod:`buccalmass.dopri`) calls it on every output sample it interpolates.
+
+    Parameters
+    ----------
+    x_bml : float
+        Position of the new sample [BML].
+    anchor_bml : float
+        Position of the sample that sets the peak time [BML].
+
+    Returns
+    -------
+    bool
+        True when ``x_bml`` exceeds ``anchor_bml`` by more than ``PEAK_TOLERANCE_BML``.
+    """
     return x_bml > anchor_bml + PEAK_TOLERANCE_BML
 
 
 @njit(cache=True)
 def protraction_summary(t, x_bml, f_i1i3):
-    """(peak [BML], peak time [s], I1/I3 impulse up to the peak time [N s]) of sampled arrays."""
+    """(peak [BML], peak time [s], I1/I3 impulse up to the peak time [N s]) of sampled arrays.
+
+    Parameters
+    ----------
+    t : numpy.ndarray
+        Sample times [s], shape (n,), increasing.
+    x_bml : numpy.ndarray
+        Sphere position [BML], shape (n,).
+    f_i1i3 : numpy.ndarray
+        I1/I3's axial force on the sphere [N], shape (n,).
+
+    Returns
+    -------
+    peak : float
+        Largest position [BML].
+    peak_time : float
+        Time of the peak [s] by the plateau rule (:func:`moves_peak_time`).
+    impulse : float
+        Trapezoidal integral of ``f_i1i3`` from t[0] to the peak time [N s].
+    """
     k = 0
     peak = x_bml[0]
     for i in range(1, t.size):
@@ -75,6 +107,22 @@ def active_summary(t, a_above_offset, f_i1i3_active) -> tuple[float, float]:
     on or off the active part of the interval is found by linear interpolation of
     a - a_0.  The compiled integrator computes the same two quantities along its
     steps (:mod:`buccalmass.dopri`).
+
+    Parameters
+    ----------
+    t : numpy.ndarray
+        Sample times [s], shape (n,).
+    a_above_offset : numpy.ndarray
+        a_I1I3 - a_0 [-], shape (n,).
+    f_i1i3_active : numpy.ndarray
+        Active part of I1/I3's axial force [N], shape (n,).
+
+    Returns
+    -------
+    impulse : float
+        I1/I3 active impulse [N s].
+    active_time : float
+        Time with Act_I1I3 > 0 [s].
     """
     g = np.asarray(a_above_offset, dtype=float)
     dt = np.diff(t)
@@ -90,5 +138,16 @@ def active_summary(t, a_above_offset, f_i1i3_active) -> tuple[float, float]:
 
 
 def i1i3_protracts(impulse: float) -> bool:
-    """Whether an I1/I3 impulse [N s] counts as assisting protraction."""
+    """Whether an I1/I3 impulse [N s] counts as assisting protraction.
+
+    Parameters
+    ----------
+    impulse : float
+        I1/I3 impulse [N s].
+
+    Returns
+    -------
+    bool
+        True when ``impulse`` > 1e-12 N s.
+    """
     return bool(impulse > 1e-12)

@@ -29,7 +29,28 @@ MAX_OUTPUT_SAMPLES = 10_000_000
 
 
 def run_duration(stimuli: Sequence[Stimulus], duration: float | None, dt: float) -> float:
-    """The run's length [s]: ``duration`` or the latest end of the stimuli, validated."""
+    """The run's length [s]: ``duration`` or the latest end of the stimuli, validated.
+
+    Parameters
+    ----------
+    stimuli : sequence of Stimulus
+        The run's stimuli (their latest ``end_s`` [s] is the default duration).
+    duration : float or None
+        The requested length [s]; None for the stimuli's end.
+    dt : float
+        Output interval [s].
+
+    Returns
+    -------
+    float
+        The duration [s], > 0.
+
+    Raises
+    ------
+    InputError
+        When the stimuli end at 0 and no duration is given, when ``duration`` is not a
+        positive finite number, or when duration/dt exceeds ``MAX_OUTPUT_SAMPLES``.
+    """
     if duration is None:
         duration = max(s.end_s for s in stimuli)
         if duration <= 0:
@@ -46,7 +67,20 @@ def run_duration(stimuli: Sequence[Stimulus], duration: float | None, dt: float)
 
 
 def output_grid(duration: float, dt: float) -> np.ndarray:
-    """Output times [s]: every ``dt`` from 0, ending exactly at ``duration`` (k dt may round past it)."""
+    """Output times [s]: every ``dt`` from 0, ending exactly at ``duration`` (k dt may round past it).
+
+    Parameters
+    ----------
+    duration : float
+        Run length [s], > 0.
+    dt : float
+        Output interval [s], > 0.
+
+    Returns
+    -------
+    numpy.ndarray
+        Times [s], shape (n,): 0, dt, 2 dt, ... below ``duration``, then ``duration``.
+    """
     n = int(math.floor(duration / dt + 1e-9))
     grid = np.arange(n + 1) * dt
     return np.append(grid[grid < duration], duration)

@@ -67,7 +67,18 @@ def frame_times(start_s: float, duration_s: float, fps: float, speed: float) -> 
 
 
 def check_dpi(dpi: int) -> None:
-    """Refuse a resolution outside 20 to 400 dots per inch [1/in] (80 gives 1120 x 480 px)."""
+    """Refuse a resolution outside 20 to 400 dots per inch [1/in] (80 gives 1120 x 480 px).
+
+    Parameters
+    ----------
+    dpi : int
+        Resolution [1/in].
+
+    Raises
+    ------
+    InputError
+        When ``dpi`` is not a whole number from 20 to 400.
+    """
     if isinstance(dpi, bool) or not isinstance(dpi, (int, np.integer)) or not 20 <= dpi <= 400:
         raise InputError(f"--dpi must be a whole number from 20 to 400, got {dpi!r}")
 
@@ -195,6 +206,11 @@ def movie_frames(run: xr.Dataset, params: Parameters, times: np.ndarray, *, refe
         The movie's title.
     dpi : int
         Resolution [1/in]: 80 gives 1120 x 480 px.
+
+    Yields
+    ------
+    numpy.ndarray
+        One frame per entry of ``times``, shape (height, width, 3), dtype uint8 (RGB).
     """
     from .plotting.cutaway import CutawayGeometry, MovieFrame
 
@@ -232,18 +248,32 @@ def write_movie(run: xr.Dataset, params: Parameters, path: str | Path, *, fps: f
         Time courses over ``time`` [s] (``x_m`` [m], ``x_bml`` [BML], activations [-], forces [N]).
     params : Parameters
         The run's parameters (for the geometry and the reference lines).
+    path : str or pathlib.Path
+        The movie file, ``.mp4`` or ``.gif``.
     fps : float
         Frames per second of the movie [1/s].
     speed : float
         Model seconds per movie second [-].
     dpi : int
         Resolution: 80 gives 1120 x 480 px.
+    title : str
+        The movie's title, drawn on every frame.
     references : sequence, optional
         Reference lines (:func:`reference_lines` by default).
     progress : callable, optional
         Called as ``progress(done, total)`` after each frame.
     format : {"mp4", "gif"}, optional
         The format; default from the suffix of ``path``.
+
+    Returns
+    -------
+    int
+        The number of frames written.
+
+    Raises
+    ------
+    InputError
+        For another suffix or format, or a ``dpi`` out of range.
     """
     path = Path(path)
     suffix = f".{format.lower()}" if format else path.suffix.lower()

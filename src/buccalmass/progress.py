@@ -61,7 +61,18 @@ def progress_bar(label: str = "simulating", delay_s: float = 2.0) -> Iterator[Ca
 
 
 def is_terminal(stream) -> bool:
-    """Whether ``stream`` is an interactive terminal (a closed or odd stream is not)."""
+    """Whether ``stream`` is an interactive terminal (a closed or odd stream is not).
+
+    Parameters
+    ----------
+    stream : file-like
+        The stream (e.g. ``sys.stderr``).
+
+    Returns
+    -------
+    bool
+        ``stream.isatty()``, False if that fails.
+    """
     try:
         return bool(stream.isatty())
     except Exception:  # noqa: BLE001  closed or replaced streams

@@ -49,6 +49,15 @@ class Interrupted(BaseException):
     """
 
     def __init__(self, signum: int = signal.SIGINT, kept: str | None = None) -> None:
+        """An interruption by signal ``signum``.
+
+        Parameters
+        ----------
+        signum : int
+            The signal received (``signal.SIGINT`` or ``signal.SIGTERM``).
+        kept : str, optional
+            What the interrupted command kept on purpose; None when it kept nothing.
+        """
         super().__init__(signum, kept)
         self.signum = int(signum)
         self.kept = kept
@@ -60,15 +69,33 @@ class Interrupted(BaseException):
 
     @property
     def signal_name(self) -> str:
+        """The signal's name, e.g. ``"SIGINT"``."""
         return signal.Signals(self.signum).name
 
     def keeping(self, kept: str) -> "Interrupted":
-        """The same interruption, saying what was kept."""
+        """The same interruption, saying what was kept.
+
+        Parameters
+        ----------
+        kept : str
+            What the command kept (e.g. a folder's name).
+
+        Returns
+        -------
+        Interrupted
+            A new exception with the same signal number and ``kept``.
+        """
         return Interrupted(self.signum, kept)
 
     def message(self) -> str:
         """The one line the command line prints: what was kept, else the outputs that were
-        complete when the signal came (:func:`note_written`), else "nothing written"."""
+        complete when the signal came (:func:`note_written`), else "nothing written".
+
+        Returns
+        -------
+        str
+            ``"interrupted; kept ..."`` or ``"interrupted; nothing written"``.
+        """
         kept = self.kept or (", ".join(_written) if _written else None)
         return f"interrupted; {'kept ' + kept if kept else 'nothing written'}"
 
@@ -82,7 +109,13 @@ _written: list[str] = []
 
 def note_written(path) -> None:
     """Record that ``path`` was written completely (by :func:`buccalmass.io.atomic_path` and
-    :func:`buccalmass.io.atomic_directory`), so an interrupt after it says it was kept."""
+    :func:`buccalmass.io.atomic_directory`), so an interrupt after it says it was kept.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The file or folder that is complete.
+    """
     _written.append(str(path))
 
 
@@ -148,7 +181,18 @@ def interruption_in(exc: BaseException | None) -> "Interrupted | None":
 
     A library that turns every exception into its own (``raise LibraryError(...) from exc``),
     or C code that reports a failed callback as ``SystemError``, hides an interruption inside
-    another exception; the command line still reports it as the interruption it is."""
+    another exception; the command line still reports it as the interruption it is.
+
+    Parameters
+    ----------
+    exc : BaseException or None
+        The exception to search.
+
+    Returns
+    -------
+    Interrupted or None
+        The first :class:`Interrupted` along the chain of causes.
+    """
     seen = set()
     while exc is not None and id(exc) not in seen:
         if isinstance(exc, Interrupted):
@@ -199,6 +243,12 @@ def _unraisable(unraisable) -> None:
 def install_handlers() -> dict:
     """Make SIGINT and SIGTERM raise :class:`Interrupted` (main thread only; else a no-op).
     Returns the previous handlers, for :func:`restore_handlers`.
+
+    Returns
+    -------
+    dict
+        Signal number -> previous handler (SIGINT, SIGTERM and SIGALRM); empty outside the main
+        thread.
     """
     if threading.current_thread() is not threading.main_thread():
         return {}
@@ -223,12 +273,24 @@ def handlers_installed() -> bool:
     (``python -m buccalmass``, :func:`buccalmass.__main__.run`) and then calls
     :func:`buccalmass.cli.main` must not have them installed twice, or a Ctrl-C during the
     imports in between (deferred, or swallowed by a library and due to be raised again) is
-    forgotten and the command runs to the end (seen: 2 sweeps in 45, Ctrl-C at 0.4-0.5 s)."""
+    forgotten and the command runs to the end (seen: 2 sweeps in 45, Ctrl-C at 0.4-0.5 s).
+
+    Returns
+    -------
+    bool
+        Whether SIGINT's handler is this module's.
+    """
     return signal.getsignal(signal.SIGINT) is _raise_interrupted
 
 
 def restore_handlers(previous: dict) -> None:
-    """Put back the handlers :func:`install_handlers` replaced."""
+    """Put back the handlers :func:`install_handlers` replaced.
+
+    Parameters
+    ----------
+    previous : dict
+        Signal number -> handler, as :func:`install_handlers` returned it.
+    """
     if signal.SIGALRM in previous:
         signal.setitimer(signal.ITIMER_REAL, 0)  # a retry still armed
         if sys.unraisablehook is _unraisable:
@@ -243,6 +305,11 @@ def deferred_signals() -> Iterator[None]:
 
     A signal that arrives inside the block is delivered when it ends.  Used by
     :func:`buccalmass.io.atomic_directory` while it moves a finished folder into place.
+
+    Yields
+    ------
+    None
+        Inside the block, SIGINT and SIGTERM are blocked (main thread only).
     """
     if threading.current_thread() is not threading.main_thread():
         yield

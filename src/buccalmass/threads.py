@@ -41,6 +41,18 @@ def ranges(n: int, k: int) -> list[tuple[int, int]]:
     [(0, 3), (3, 6), (6, 10)]
     >>> ranges(2, 4)
     [(0, 1), (1, 2)]
+
+    Parameters
+    ----------
+    n : int
+        Number of jobs.
+    k : int
+        Number of ranges wanted (at least 1, at most ``n`` are made).
+
+    Returns
+    -------
+    list of tuple of int
+        ``(lo, hi)`` pairs, half-open, covering ``0 .. n`` in order.
     """
     k = max(1, min(int(k), int(n)))
     return [(i * n // k, (i + 1) * n // k) for i in range(k)]
@@ -57,6 +69,17 @@ def run_ranges(kernel: Callable, n: int, *args, threads: int | None = None) -> N
     is left (the first call with new argument types runs its first block alone, so that numba
     compiles in one thread); an exception in any block is raised here after every thread has
     stopped.
+
+    Parameters
+    ----------
+    kernel : callable
+        ``kernel(lo, hi, *args)``, compiled with ``nogil=True``; returns nothing.
+    n : int
+        Number of jobs.
+    *args
+        The kernel's further arguments (its input and output arrays).
+    threads : int, optional
+        Number of threads; :func:`numba.get_num_threads` when None.
     """
     if n <= 0:
         return

@@ -273,7 +273,7 @@ def handlers_installed() -> bool:
     (``python -m buccalmass``, :func:`buccalmass.__main__.run`) and then calls
     :func:`buccalmass.cli.main` must not have them installed twice, or a Ctrl-C during the
     imports in between (deferred, or swallowed by a library and due to be raised again) is
-    forgotten and the command runs to the end (seen: 2 sweeps in 45, Ctrl-C at 0.4-0.5 s).
+    forgotten and the command runs to the end.
 
     Returns
     -------

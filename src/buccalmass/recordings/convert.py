@@ -175,6 +175,35 @@ def convert_file(
     [its units → V] of the ENG channel; without it the default windows in noise
     SDs are used.  ``provenance`` goes beside the CSV (``<out>.provenance.json``).
     Nothing is written if any step fails.
+
+    Parameters
+    ----------
+    recording_path : str or pathlib.Path
+        The recording (CSV, or any format Neo reads; :func:`read_recording`).
+    out_path : str or pathlib.Path
+        The stimulus CSV to write (``time_s,i2_hz,i1i3_hz``).
+    emg, eng : str or int
+        I2 EMG and BN2 ENG channels (name or 0-based index).
+    eng_classes : sequence of str
+        Amplitude classes whose spikes drive I1/I3.
+    windows_yaml : str or pathlib.Path, optional
+        A neurotic metadata file with the ENG channel's amplitude windows.
+    windows_dataset : str, optional
+        Which top-level data set of ``windows_yaml`` to use; required if several have
+    discriminators.
+    threshold_sd : float
+        Spike detection threshold [noise SD].
+    max_isi_s : float
+        Longer inter-spike intervals count as silence [s].
+    emg_scale_hz_per_mv, emg_smoothing_s, bin_s : float
+        EMG scaling [Hz/mV], smoothing window [s] and output bin [s].
+    provenance : dict, optional
+        Provenance record for the sidecar; no sidecar when None.
+
+    Returns
+    -------
+    ConversionDiagnostics
+        What the conversion found (:func:`recording_to_stimulus`).
     """
     recording = read_recording(recording_path, emg=emg, eng=eng)
     windows, unit = None, "sd"

@@ -33,10 +33,10 @@ samples by rounding up, and a trace sampled below :data:`ANALYSIS_RATE_HZ` is
 interpolated band-limited to that rate before detection, so a peak between two
 samples is found at its height and time.  Traces below :data:`MIN_ENG_RATE_HZ`
 are refused with one line naming the minimum (too few samples inside a spike for
-its amplitude class to survive; measured, see the constant).  Before this, a
-recording at 1 kHz searched for the peak in the crossing sample only, so spikes
-were sorted by the height of their rising edge (issue 13: a bite read at 1 kHz
-gave "I1/I3 up to 4.9 Hz" instead of 25.9 Hz).
+its amplitude class to survive; measured, see the constant).  Without the
+interpolation a recording at 1 kHz would have each spike's peak searched in the
+samples only, and the spikes sorted by the height of whichever sample fell
+nearest the peak (often one on the rising edge).
 
 Departures from the paper
 -------------------------
@@ -148,11 +148,28 @@ class SpikeDetection:
     windows: dict = field(default_factory=dict)
 
     def times_of(self, classes: Sequence[str]) -> dict[str, np.ndarray]:
-        """Spike times of each class in ``classes`` [s]."""
+        """Spike times of each class in ``classes`` [s].
+
+        Parameters
+        ----------
+        classes : sequence of str
+            Class names (keys of :attr:`windows`, or ``""`` for the unsorted spikes).
+
+        Returns
+        -------
+        dict of str to numpy.ndarray
+            Spike times [s] per class, increasing.
+        """
         return {c: self.time_s[self.label == c] for c in classes}
 
     def counts(self) -> dict[str, int]:
-        """Number of spikes per class (``""`` = outside every window)."""
+        """Number of spikes per class (``""`` = outside every window).
+
+        Returns
+        -------
+        dict of str to int
+            Spike count per window name, and ``""`` for the spikes outside every window.
+        """
         names = list(self.windows) + [""]
         return {c: int(np.sum(self.label == c)) for c in names}
 
@@ -296,6 +313,25 @@ def resolve_windows(
     ``None`` gives :data:`DEFAULT_WINDOWS_SD`.  Negative windows (troughs, as
     neurotic allows) are turned into windows on ``|amplitude|``.
 
+    Parameters
+    ----------
+    windows : mapping of str to (float, float), optional
+        Amplitude windows (low, high) by class name, in ``unit``.
+    unit : {"sd", "V"}
+        Unit of ``windows``: multiples of the noise SD, or volts.
+    sigma : float
+        Robust noise SD of the trace [V].
+
+    Returns
+    -------
+    dict of str to (float, float)
+        Windows on ``|amplitude|`` [V], 0 <= low < high.
+
+    Raises
+    ------
+    InputError
+        For another unit, a window that is not two numbers, or low >= high.
+
     Examples
     --------
     >>> resolve_windows({"a": (2.0, 4.0)}, "sd", 1e-6)
@@ -368,6 +404,29 @@ def detect_and_sort(
     """:func:`detect_spikes` then :func:`sort_spikes`; see those for parameters.
 
     ``windows_unit`` is ``"sd"`` (multiples of the noise SD) or ``"V"``.
+
+    Parameters
+    ----------
+    trace : numpy.ndarray
+        ENG samples [V], shape (n,).
+    sampling_rate_hz : float
+        Sampling rate [Hz].
+    windows : mapping of str to (float, float), optional
+        Amplitude windows by class name; :data:`DEFAULT_WINDOWS_SD` when None.
+    windows_unit : {"sd", "V"}
+        Unit of ``windows``.
+    threshold_sd : float
+        Threshold in multiples of the robust noise SD [-].
+    refractory_s : float
+        Dead time after each accepted peak [s].
+    peak_search_s : float
+        Search window for the peak after a threshold crossing [s].
+
+    Returns
+    -------
+    SpikeDetection
+        The spikes (sample, time [s], amplitude [V], class) and the detection's noise SD,
+        threshold and windows [V].
     """
     time_s, index, amplitude, threshold, sigma = _detect(trace, sampling_rate_hz, threshold_sd, refractory_s, peak_search_s)
     resolved = resolve_windows(windows, windows_unit, sigma)

@@ -115,7 +115,23 @@ class Recording:
         return np.arange(self.n_samples) / self.sampling_rate_hz
 
     def channel_name(self, key: str | int) -> str:
-        """Name of channel ``key`` (a name, or a 0-based index, also as a string like ``"1"``)."""
+        """Name of channel ``key`` (a name, or a 0-based index, also as a string like ``"1"``).
+
+        Parameters
+        ----------
+        key : str or int
+            A channel name, or a 0-based index (an int or a string of digits).
+
+        Returns
+        -------
+        str
+            The channel's name.
+
+        Raises
+        ------
+        InputError
+            When there is no such channel (the message lists the available ones).
+        """
         if isinstance(key, str) and key in self.channels:
             return key
         if isinstance(key, (int, np.integer)) or (isinstance(key, str) and key.strip().lstrip("-").isdigit()):
@@ -138,6 +154,20 @@ def check_channel(recording: Recording, key: str | int, *, role: str = "") -> st
 
     Raises :class:`InputError` (naming the file and channel) for non-finite
     samples, a flat trace or a clipped trace.
+
+    Parameters
+    ----------
+    recording : Recording
+        The recording.
+    key : str or int
+        The channel (name or 0-based index).
+    role : str
+        What the channel is for (e.g. ``"EMG"``), named in the error message.
+
+    Returns
+    -------
+    str
+        The channel's name.
 
     Examples
     --------
@@ -186,7 +216,25 @@ def _check_rate(where: str, rate: float) -> float:
 
 
 def read_csv_recording(path: str | Path) -> Recording:
-    """Read a CSV recording (``time_s`` plus channel columns, optional ``[unit]``)."""
+    """Read a CSV recording (``time_s`` plus channel columns, optional ``[unit]``).
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The CSV file: a header line, ``time_s`` [s] uniformly sampled, and one column per
+        channel (``NAME [UNIT]``, converted to volts; volts when no unit is given).
+
+    Returns
+    -------
+    Recording
+        The channels, first sample at time 0.
+
+    Raises
+    ------
+    InputError
+        For an empty or malformed file, no ``time_s`` column, fewer than 2 rows, a value that is
+        not a number, or times that do not increase uniformly.
+    """
     import pandas as pd
 
     from ..io import header_is_data
@@ -248,7 +296,23 @@ def read_csv_recording(path: str | Path) -> Recording:
 
 
 def read_neo_recording(path: str | Path) -> Recording:
-    """Read the first segment's analog signals of any file Neo can read."""
+    """Read the first segment's analog signals of any file Neo can read.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        Any file a Neo IO reads.
+
+    Returns
+    -------
+    Recording
+        The first segment's channels (rescaled to volts where their unit allows).
+
+    Raises
+    ------
+    InputError
+        When Neo is not installed, no Neo IO reads the file, or it has no analog signals.
+    """
     path = Path(path)
     where = str(path)
     try:

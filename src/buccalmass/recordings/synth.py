@@ -168,7 +168,13 @@ class GroundTruth:
     spike_amplitudes_v: np.ndarray = field(repr=False)
 
     def to_json(self) -> str:
-        """The ground truth as JSON (arrays as lists)."""
+        """The ground truth as JSON (arrays as lists).
+
+        Returns
+        -------
+        str
+            The fields as a JSON object, indented by one space.
+        """
         d = asdict(self)
         for k in ("spike_times_s", "spike_classes", "spike_amplitudes_v"):
             d[k] = np.asarray(d[k]).tolist()
@@ -228,6 +234,18 @@ def swallow_i2_duration_s(peak_bml: float, params: SynthParams = SynthParams()) 
 
     >>> round(swallow_i2_duration_s(0.28), 2)
     2.39
+
+    Parameters
+    ----------
+    peak_bml : float
+        Peak protraction of the swallow [BML].
+    params : SynthParams
+        The generator's parameters.
+
+    Returns
+    -------
+    float
+        Duration of the I2 burst [s].
     """
     p = params
     return float(peak_bml * p.buccal_mass_length_m / (p.swallow_mean_over_peak_speed * p.swallow_peak_speed_m_s))
@@ -337,6 +355,20 @@ def default_behaviour_set(seed: int = 0, params: SynthParams = SynthParams(), *,
 
     Each behaviour's seed is drawn from ``seed``, so the set is reproducible.
     ``only`` ("bite" or "swallow"): generate just those (the same behaviours as in the whole set).
+
+    Parameters
+    ----------
+    seed : int
+        Seed of the whole set.
+    params : SynthParams
+        The generator's parameters.
+    only : {"bite", "swallow"}, optional
+        Generate only that kind; both when None.
+
+    Returns
+    -------
+    list of SyntheticBehaviour
+        Bites first, then swallows.
     """
     seeds = np.random.SeedSequence(seed).generate_state(15)
     kinds = ["bite"] * 9 + ["swallow"] * 6
@@ -350,6 +382,20 @@ def write_recording(recording: Recording, path: str | Path, provenance: dict | N
     digits.  ``.mat``: :class:`neo.io.NeoMatlabIO` (needs Neo and SciPy), one
     single-column AnalogSignal per channel, readable by :func:`read_recording`.
     ``provenance`` goes beside the file as ``<file>.provenance.json``.
+
+    Parameters
+    ----------
+    recording : Recording
+        The channels to write.
+    path : str or pathlib.Path
+        The file, ``.csv`` or ``.mat``.
+    provenance : dict, optional
+        Provenance record for the sidecar; no sidecar when None.
+
+    Raises
+    ------
+    InputError
+        For another suffix, or ``.mat`` without Neo installed.
     """
     from ..provenance import atomic_path_with_sidecar
 
@@ -394,6 +440,24 @@ def synth_file(
     """Generate one behaviour, write it to ``out_path`` (.csv or .mat) and optionally its truth as JSON.
 
     ``provenance`` goes beside the recording (``<file>.provenance.json``) and into the truth JSON.
+
+    Parameters
+    ----------
+    behaviour : {"bite", "swallow"}
+        The kind of behaviour.
+    seed : int
+        Its seed.
+    out_path : str or pathlib.Path
+        The recording to write (``.csv`` or ``.mat``).
+    truth_path : str or pathlib.Path, optional
+        Where to write the ground truth as JSON; not written when None.
+    provenance : dict, optional
+        Provenance record for the sidecar and the truth JSON.
+
+    Returns
+    -------
+    SyntheticBehaviour
+        The recording and its ground truth.
     """
     from ..io import atomic_write_text
 

@@ -116,7 +116,20 @@ def starts_before_the_plan(scheduler: str | None, out) -> bool:
     """Whether a sweep into ``out`` starts its local cluster before it plans: a new store
     (``*.zarr``, not there yet) and no ``--scheduler``.  The workers then load the engine while
     the command builds and checks the design; a store that exists may be complete (no work, no
-    cluster).  The one rule for :func:`start_fork_server_early` and the ``sweep`` command."""
+    cluster).  The one rule for :func:`start_fork_server_early` and the ``sweep`` command.
+
+    Parameters
+    ----------
+    scheduler : str or None
+        The ``--scheduler`` address; None for the local cluster.
+    out : str or pathlib.Path
+        The sweep's output (``--out``).
+
+    Returns
+    -------
+    bool
+        True for a new ``*.zarr`` store on the local cluster.
+    """
     return scheduler is None and str(out).endswith(".zarr") and not Path(out).exists()
 
 
@@ -131,6 +144,16 @@ def start_fork_server_early(argv) -> bool:
     checks its arguments as always; if it then ends without starting the local cluster (bad
     input, Ctrl-C, an existing store), :func:`_stop_unused_fork_server` ends the server at exit
     rather than leave it finishing its preload.
+
+    Parameters
+    ----------
+    argv : sequence of str
+        The command line after the program's name.
+
+    Returns
+    -------
+    bool
+        Whether the fork server was started.
     """
     args = list(argv)
     if not args or args[0] != "sweep" or any(a in ("--help", "-h") or a.startswith("--scheduler") for a in args):
@@ -194,7 +217,19 @@ def _skip_dask_preload_list() -> None:
 
 
 def local_cluster(workers: int | None):
-    """A LocalCluster: ``workers`` single-threaded processes (default: one per core), numba on one thread each."""
+    """A LocalCluster: ``workers`` single-threaded processes (default: one per core), numba on one thread each.
+
+    Parameters
+    ----------
+    workers : int or None
+        Number of worker processes; one per core available to this process when None.
+
+    Returns
+    -------
+    dask.distributed.LocalCluster
+        The cluster, its workers preloading :mod:`buccalmass.sweeps.worker`, dashboard on a free
+        local port.
+    """
     from dask.distributed import LocalCluster
 
     n = workers or len(os.sched_getaffinity(0))
@@ -216,6 +251,16 @@ class ClusterClient:
     both are closed on exit."""
 
     def __init__(self, scheduler: str | None, workers: int | None):
+        """Nothing is started until :meth:`connect` or :meth:`connect_in_background`.
+
+        Parameters
+        ----------
+        scheduler : str or None
+            Address of a running Dask scheduler; None for a new local cluster.
+        workers : int or None
+            Worker processes of the local cluster (:func:`local_cluster`); ignored with a
+            ``scheduler``.
+        """
         self.scheduler, self.workers = scheduler, workers
         self.cluster = self.client = None
         self._pool = self._future = None
@@ -237,13 +282,38 @@ class ClusterClient:
         self._future = self._pool.submit(self.connect)
 
     def wait(self):
+        """The Client of :meth:`connect_in_background`, once it is connected.
+
+        Returns
+        -------
+        dask.distributed.Client
+            The connected client; :meth:`connect`'s exception is raised here.
+        """
         return self._future.result()
 
     def after_close(self, callback) -> None:
-        """Call ``callback()`` on exit, once the client and the cluster are closed."""
+        """Call ``callback()`` on exit, once the client and the cluster are closed.
+
+        Parameters
+        ----------
+        callback : callable
+            Called with no arguments.
+        """
         self._after_close.append(callback)
 
     def connect(self):
+        """Connect: a Client on the scheduler, or a new :func:`local_cluster` and a Client on it.
+
+        Returns
+        -------
+        dask.distributed.Client
+            The client, also kept as :attr:`client`.
+
+        Raises
+        ------
+        InputError
+            When the scheduler cannot be reached within 10 s, or no worker joins it within 30 s.
+        """
         from dask.distributed import Client
 
         if self.scheduler:

@@ -42,6 +42,20 @@ class PulseTemplate:
 
     @classmethod
     def parse(cls, template: str) -> "PulseTemplate":
+        """The template of an inline pulse string whose fields may be ``{name}`` placeholders.
+
+        Parameters
+        ----------
+        template : str
+            Pulses as for ``--pulses`` (``muscle=Hz@start-end`` separated by ``;``), any number
+            replaced by ``{placeholder}``; already checked by the spec's parser.
+
+        Returns
+        -------
+        PulseTemplate
+            One (muscle, frequency [Hz], start [s], end [s]) per pulse, each a number or a
+            placeholder name.
+        """
         from .spec import _PLACEHOLDER_FIELD, _PULSE_FIELDS
 
         pulses = []
@@ -55,7 +69,20 @@ class PulseTemplate:
         return cls(tuple(pulses))
 
     def fields(self, values: Mapping[str, np.ndarray], n: int) -> list[tuple[str, np.ndarray, np.ndarray, np.ndarray]]:
-        """Each pulse's (muscle, frequency [Hz], start [s], end [s]) for ``n`` members."""
+        """Each pulse's (muscle, frequency [Hz], start [s], end [s]) for ``n`` members.
+
+        Parameters
+        ----------
+        values : mapping of str to numpy.ndarray
+            Each placeholder's value per member, shape (n,), in its field's unit.
+        n : int
+            Number of members.
+
+        Returns
+        -------
+        list of tuple
+            Per pulse: muscle name, then frequency [Hz], start [s] and end [s] as arrays of shape (n,).
+        """
         def arr(x):
             return np.asarray(values[x], dtype=float) if isinstance(x, str) else np.full(n, float(x))
 
@@ -63,7 +90,23 @@ class PulseTemplate:
 
     def check(self, values: Mapping[str, np.ndarray], n: int, where: str) -> None:
         """Raise InputError naming the first member whose pulses are invalid (the checks of
-        :func:`buccalmass.stimulus.square_pulses`, vectorised)."""
+        :func:`buccalmass.stimulus.square_pulses`, vectorised).
+
+        Parameters
+        ----------
+        values : mapping of str to numpy.ndarray
+            Each placeholder's value per member, shape (n,).
+        n : int
+            Number of members.
+        where : str
+            Start of the error message (the spec's file).
+
+        Raises
+        ------
+        InputError
+            For the first member with a frequency outside [0, MAX_FREQUENCY_HZ], a start below 0 or
+            an end not after its start, or two overlapping pulses of one muscle.
+        """
         fields = self.fields(values, n)
 
         def fail(mask, what):
@@ -86,7 +129,20 @@ class PulseTemplate:
                         fail(bad, f"pulse {m1}: pulses overlap")
 
     def build(self, values: Mapping[str, np.ndarray], n: int) -> list[Stimulus]:
-        """One Stimulus per member (checked beforehand by :meth:`check`) [Hz, s]."""
+        """One Stimulus per member (checked beforehand by :meth:`check`) [Hz, s].
+
+        Parameters
+        ----------
+        values : mapping of str to numpy.ndarray
+            Each placeholder's value per member, shape (n,).
+        n : int
+            Number of members.
+
+        Returns
+        -------
+        list of Stimulus
+            n stimuli, as :func:`buccalmass.stimulus.square_pulses` builds them.
+        """
         fields = self.fields(values, n)
         out = []
         for k in range(n):
@@ -101,7 +157,20 @@ class PulseTemplate:
 
 def check_design(spec, table: Mapping[str, np.ndarray]) -> None:
     """Check every member of the design before any work: stimulus pulses valid, every
-    parameter within its allowed range (``parameters.toml``).  Raises InputError."""
+    parameter within its allowed range (``parameters.toml``).  Raises InputError.
+
+    Parameters
+    ----------
+    spec : SweepSpec
+        The sweep's specification.
+    table : mapping of str to numpy.ndarray
+        Each factor's value per member, shape (n_members,), in its unit.
+
+    Raises
+    ------
+    InputError
+        Naming the first member whose pulses or parameter values are out of range.
+    """
     n = spec.n_members
     if spec.stimulus_template is not None:
         PulseTemplate.parse(spec.stimulus_template).check({p: table[p] for p in spec.placeholders}, n, spec.where)
@@ -120,7 +189,22 @@ def check_design(spec, table: Mapping[str, np.ndarray]) -> None:
 
 
 def build_parameters(base_values: np.ndarray, factors: Mapping[str, np.ndarray], n: int) -> list[Parameters]:
-    """One Parameters per member: ``base_values`` with the parameter factors set (checked by :func:`check_design`)."""
+    """One Parameters per member: ``base_values`` with the parameter factors set (checked by :func:`check_design`).
+
+    Parameters
+    ----------
+    base_values : numpy.ndarray
+        The base parameter values in table order, SI units, shape (len(PARAMETER_NAMES),).
+    factors : mapping of str to numpy.ndarray
+        Parameter name -> its value per member [SI], shape (n,).
+    n : int
+        Number of members.
+
+    Returns
+    -------
+    list of Parameters
+        n sets, labelled ``"sweep member"``.
+    """
     import dataclasses
 
     values = np.tile(np.asarray(base_values, dtype=float), (n, 1))

@@ -43,12 +43,44 @@ DEFAULT_SEED = 1
 
 
 def problem(spec: SweepSpec) -> dict[str, Any]:
-    """SALib's problem definition of the spec's factors (their ranges, in their units)."""
+    """SALib's problem definition of the spec's factors (their ranges, in their units).
+
+    Parameters
+    ----------
+    spec : SweepSpec
+        The sweep's specification.
+
+    Returns
+    -------
+    dict
+        ``num_vars``, ``names`` and ``bounds`` ([low, high] per factor, in its unit).
+    """
     return {"num_vars": len(spec.factors), "names": list(spec.factor_names), "bounds": [[f.low, f.high] for f in spec.factors]}
 
 
 def check_for_sensitivity(spec: SweepSpec, method: str, n: int) -> SweepSpec:
-    """The spec with the sensitivity design (``N`` base samples or trajectories); InputError if unusable."""
+    """The spec with the sensitivity design (``N`` base samples or trajectories); InputError if unusable.
+
+    Parameters
+    ----------
+    spec : SweepSpec
+        The sweep's specification; every factor a range [low, high], at least 2.
+    method : {"sobol", "morris"}
+        The method.
+    n : int
+        Base samples N (Saltelli, a power of 2, >= 4) or trajectories (Morris, >= 4).
+
+    Returns
+    -------
+    SweepSpec
+        ``spec`` with ``design`` ("saltelli" or "morris"), ``n`` and a seed.
+
+    Raises
+    ------
+    InputError
+        For an unknown method, a factor given as a list, too small or not a power of 2 ``n``,
+        or fewer than 2 factors.
+    """
     if method not in METHODS:
         raise InputError(f"--method must be one of {', '.join(METHODS)}, got {method!r}")
     listed = [f.name for f in spec.factors if f.values is not None]
@@ -66,7 +98,24 @@ def check_for_sensitivity(spec: SweepSpec, method: str, n: int) -> SweepSpec:
 
 
 def sample(spec: SweepSpec) -> np.ndarray:
-    """The sample matrix (members x factors) of a ``saltelli`` or ``morris`` design [factor units]."""
+    """The sample matrix (members x factors) of a ``saltelli`` or ``morris`` design [factor units].
+
+    Parameters
+    ----------
+    spec : SweepSpec
+        A spec from :func:`check_for_sensitivity`.
+
+    Returns
+    -------
+    numpy.ndarray
+        Shape (members, factors), in the factors' units: N (k + 2) rows for Saltelli without
+        second-order indices, N (k + 1) for Morris, k the number of factors.
+
+    Raises
+    ------
+    InputError
+        When the spec's design is not a sensitivity design.
+    """
     if spec.design == "saltelli":
         from SALib.sample import sobol
 
@@ -102,6 +151,19 @@ def analyze(spec: SweepSpec, ds) -> dict[str, Any]:
     Returns ``{"indices": {output: {factor: {...}}}, "half": {...}, "skipped": {output: reason}}``.
     An output with a failed member (NaN) is skipped with the reason, since the estimators
     need every run.
+
+    Parameters
+    ----------
+    spec : SweepSpec
+        The spec the samples came from.
+    ds : xarray.Dataset
+        The sweep's results: one variable per factor and per output, over members, in the
+        order of :func:`sample`.
+
+    Returns
+    -------
+    dict
+        As above: each index in the output's unit per factor unit (Morris) or [-] (Sobol).
     """
     x = np.column_stack([ds[name].values for name in spec.factor_names])
     full: dict[str, Any] = {}
@@ -122,7 +184,20 @@ def analyze(spec: SweepSpec, ds) -> dict[str, Any]:
 
 
 def to_rows(spec: SweepSpec, result: dict[str, Any]) -> list[dict[str, Any]]:
-    """One row per (output, factor): the indices at N and at N/2 (``*_half``)."""
+    """One row per (output, factor): the indices at N and at N/2 (``*_half``).
+
+    Parameters
+    ----------
+    spec : SweepSpec
+        The spec the samples came from.
+    result : dict
+        :func:`analyze`'s result.
+
+    Returns
+    -------
+    list of dict
+        Rows with ``output``, ``factor``, ``n``, the indices and their ``*_half`` values.
+    """
     rows = []
     for out, table in result["indices"].items():
         for factor, values in table.items():
@@ -134,7 +209,20 @@ def to_rows(spec: SweepSpec, result: dict[str, Any]) -> list[dict[str, Any]]:
 
 
 def convergence_note(spec: SweepSpec, result: dict[str, Any]) -> str:
-    """One line: the largest change of the main index between N/2 and N, against its interval."""
+    """One line: the largest change of the main index between N/2 and N, against its interval.
+
+    Parameters
+    ----------
+    spec : SweepSpec
+        The spec the samples came from.
+    result : dict
+        :func:`analyze`'s result.
+
+    Returns
+    -------
+    str
+        The line.
+    """
     key, conf = ("ST", "ST_conf") if spec.design == "saltelli" else ("mu_star", "mu_star_conf")
     worst = None
     for out, table in result["indices"].items():

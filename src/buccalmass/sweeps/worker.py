@@ -25,6 +25,16 @@ def warm_up() -> None:
 
 
 def dask_setup(worker) -> None:  # the preload hook Dask calls on worker start
+    """Dask's preload hook, called as each worker starts: load the compiled code (:func:`warm_up`).
+
+    A worker of ``buccalmass sweep``'s own local cluster also ignores SIGINT (the command
+    handles Ctrl-C for the whole sweep).
+
+    Parameters
+    ----------
+    worker : distributed.Worker
+        The starting worker (unused).
+    """
     import os
     import signal
     import threading

@@ -54,7 +54,21 @@ TASK_RETRIES = 2
 
 def chunk_size_for(n_members: int, n_times: int | None = None) -> int:
     """Members per task for a sweep of ``n_members`` (a function of the sweep only, never of
-    the cluster, so a resumed run cuts the same chunks) [-]."""
+    the cluster, so a resumed run cuts the same chunks) [-].
+
+    Parameters
+    ----------
+    n_members : int
+        Members of the sweep.
+    n_times : int, optional
+        Time-course samples per member; None (or 0) when the sweep saves no time courses.
+
+    Returns
+    -------
+    int
+        Members per chunk, >= 1: at most ``DEFAULT_CHUNK``, small enough for ``MIN_TASKS``
+        tasks, and with time courses at most ``TIME_COURSE_CHUNK_BYTES`` per course.
+    """
     size = min(DEFAULT_CHUNK, max(1, math.ceil(n_members / MIN_TASKS)))
     if n_times:
         size = min(size, max(1, TIME_COURSE_CHUNK_BYTES // (8 * n_times)))
@@ -62,7 +76,25 @@ def chunk_size_for(n_members: int, n_times: int | None = None) -> int:
 
 
 def sweep_duration(spec: SweepSpec, table: Mapping[str, np.ndarray]) -> float:
-    """The runs' common length [s]: ``duration_s``, else the latest end of any member's stimulus."""
+    """The runs' common length [s]: ``duration_s``, else the latest end of any member's stimulus.
+
+    Parameters
+    ----------
+    spec : SweepSpec
+        The sweep's specification.
+    table : mapping of str to numpy.ndarray
+        Each factor's value per member (placeholders in a pulse's end field are read here).
+
+    Returns
+    -------
+    float
+        The duration [s], > 0.
+
+    Raises
+    ------
+    InputError
+        When the stimulus ends at 0 s and no ``duration_s`` is given.
+    """
     if spec.duration_s is not None:
         return spec.duration_s
     if spec.stimulus is not None:
@@ -82,7 +114,20 @@ def sweep_duration(spec: SweepSpec, table: Mapping[str, np.ndarray]) -> float:
 
 
 def output_grid(duration: float, dt: float) -> np.ndarray:
-    """Time-course samples of the store [s]: the solve layer's grid (every ``dt`` from 0, ending at the duration)."""
+    """Time-course samples of the store [s]: the solve layer's grid (every ``dt`` from 0, ending at the duration).
+
+    Parameters
+    ----------
+    duration : float
+        Run length [s].
+    dt : float
+        Output interval [s].
+
+    Returns
+    -------
+    numpy.ndarray
+        Times [s], shape (n,) (:func:`buccalmass.timegrid.output_grid`).
+    """
     from ..timegrid import output_grid as grid  # numba-free: the command plans without loading the engine
 
     return grid(duration, dt)
@@ -111,7 +156,18 @@ class SweepJob:
     load: Any = None  # closed loop: a buccalmass.control.spec.Load or None
 
     def chunk_members(self, chunk: int) -> tuple[int, int]:
-        """The members ``lo:hi`` of chunk ``chunk`` (the last chunk may be shorter)."""
+        """The members ``lo:hi`` of chunk ``chunk`` (the last chunk may be shorter).
+
+        Parameters
+        ----------
+        chunk : int
+            Chunk index, 0-based.
+
+        Returns
+        -------
+        lo, hi : int
+            Half-open range of member indices.
+        """
         lo = chunk * self.chunk_size
         return lo, min(self.n_members, lo + self.chunk_size)
 
@@ -241,7 +297,23 @@ def _closed_loop_batch(controller, load, thresholds, params, duration: float, dt
 
 
 def build_members(job: SweepJob, factors: Mapping[str, np.ndarray]):
-    """(stimuli, params) of the members whose factor values are ``factors`` (see :mod:`.members`)."""
+    """(stimuli, params) of the members whose factor values are ``factors`` (see :mod:`.members`).
+
+    Parameters
+    ----------
+    job : SweepJob
+        The sweep's task description.
+    factors : mapping of str to numpy.ndarray
+        Each factor's value per member of the chunk, shape (n,).
+
+    Returns
+    -------
+    stimuli : Stimulus or list of Stimulus or None
+        One stimulus for all members, one per member (a template with placeholders), or None
+        for the closed loop (its controller makes the stimulus).
+    params : list of Parameters
+        One set per member.
+    """
     from .members import PulseTemplate, build_parameters
 
     n = len(next(iter(factors.values())))
@@ -265,7 +337,22 @@ def compute_chunk(job: SweepJob, chunk: int, factors: Mapping[str, np.ndarray] |
     ``factors``: the chunk's factor values (``{name: (members,)}``), as the client built them
     for a new store; None: read them from the store (a resumed sweep).  With
     ``job.skeleton_event`` the task computes first and waits for the store's skeleton
-    (:func:`write_skeleton`, another task) only before it writes."""
+    (:func:`write_skeleton`, another task) only before it writes.
+
+    Parameters
+    ----------
+    job : SweepJob
+        The sweep's task description.
+    chunk : int
+        Chunk index, 0-based.
+    factors : mapping of str to numpy.ndarray, optional
+        The chunk's factor values, each shape (members,); read from the store when None.
+
+    Returns
+    -------
+    int
+        Number of members computed and written.
+    """
     import numba
 
     numba.set_num_threads(max(1, min(job.numba_threads, numba.config.NUMBA_NUM_THREADS)))
@@ -298,7 +385,15 @@ def write_skeleton(event: str, *store_args) -> None:
     Written once per run: if ``event`` is set already, this run's skeleton exists and chunks
     may be in it, and the task does nothing.  (Dask reruns a finished task whose result was
     held by a worker that died, while the client still holds its future: rewriting the
-    skeleton then would wipe the chunks written since.  Seen in the killed-worker test.)"""
+    skeleton then would wipe the chunks written since.  Seen in the killed-worker test.)
+
+    Parameters
+    ----------
+    event : str
+        Name of the Dask Event set once the skeleton exists.
+    *store_args
+        The arguments of :func:`.store.create_store`.
+    """
     from distributed import Event
 
     done = Event(event)
@@ -340,7 +435,24 @@ def _solver_description(form: str) -> str:
 
 
 def store_attrs(spec: SweepSpec, duration: float, chunk_size: int) -> dict[str, Any]:
-    """The store's attributes: how it was made (no time stamps or run-specific values)."""
+    """The store's attributes: how it was made (no time stamps or run-specific values).
+
+    Parameters
+    ----------
+    spec : SweepSpec
+        The sweep's specification.
+    duration : float
+        The runs' length [s].
+    chunk_size : int
+        Members per chunk.
+
+    Returns
+    -------
+    dict
+        JSON-serialisable attributes: the spec (canonical JSON and its TOML), version,
+        parameters [SI] and their units, factors, design, size, layout, form, solver,
+        ``duration_s`` [s], ``output_interval_s`` [s] and the stimulus.
+    """
     from .. import __version__
 
     base = spec.base_parameters()
@@ -392,7 +504,30 @@ class SweepPlan:
 
 
 def plan_sweep(spec: SweepSpec, out: Path, overwrite: bool = False, chunk_size: int | None = None) -> SweepPlan:
-    """Check everything and build the design; raises InputError (nothing written) on any problem."""
+    """Check everything and build the design; raises InputError (nothing written) on any problem.
+
+    Parameters
+    ----------
+    spec : SweepSpec
+        The sweep's specification.
+    out : pathlib.Path
+        The store (``*.zarr``).
+    overwrite : bool
+        Replace a store made from another spec, instead of refusing.
+    chunk_size : int, optional
+        Members per chunk; by default the existing store's (resuming) or :func:`chunk_size_for`.
+
+    Returns
+    -------
+    SweepPlan
+        The checked plan.
+
+    Raises
+    ------
+    InputError
+        For bad output paths, out-of-range members, too many samples, a store made otherwise
+        (without ``overwrite``), or ``chunk_size`` < 1.
+    """
     out = check_out(out)
     from .members import check_design
 
@@ -447,6 +582,36 @@ def run_sweep(
     ``cluster``: a local :class:`ClusterClient` already starting (:meth:`ClusterClient.connect_in_background`,
     so that the workers start while the client builds the design); the caller closes it.
     ``t0``: the ``time.perf_counter()`` the times reported are counted from (default: now).
+
+    Parameters
+    ----------
+    plan : SweepPlan
+        From :func:`plan_sweep`.
+    scheduler : str, optional
+        Address of a running Dask scheduler; a new local cluster when None.
+    workers : int, optional
+        Worker processes of the local cluster.
+    echo : callable
+        Called with each line of progress text.
+    progress : bool
+        Show a progress bar.
+    cluster : ClusterClient, optional
+        A local cluster already starting; the caller closes it.
+    t0 : float, optional
+        ``time.perf_counter()`` at the start [s].
+
+    Returns
+    -------
+    dict
+        ``members``, ``computed`` (members computed in this run), ``chunks``, ``seconds`` [s]
+        and, when anything ran, ``compute_seconds`` [s].
+
+    Raises
+    ------
+    SolverError
+        When a task fails, or chunks are not marked done after the run.
+    Interrupted
+        On Ctrl-C or SIGTERM, saying how many chunks are kept.
     """
     t0 = time.perf_counter() if t0 is None else t0
     out = plan.out

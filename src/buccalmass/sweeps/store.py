@@ -126,6 +126,23 @@ def create_store(
     which with pandas and the dask.array its Dataset loads is about 1.2 s of CPU per process
     on the 2-core machine (CHANGELOG.md, "Start-up, sixth pass").  A test checks the
     layout against the store xarray writes from the same Dataset.
+
+    Parameters
+    ----------
+    path : pathlib.Path
+        The store (``*.zarr``).
+    factors : mapping of str to numpy.ndarray
+        Each factor's value per member, shape (n,), in its unit.
+    factor_attrs : mapping of str to mapping
+        Each factor's attributes (``units``, ``long_name``).
+    attrs : mapping
+        The store's attributes.
+    chunk_size : int
+        Members per chunk.
+    times : numpy.ndarray, optional
+        Time-course samples [s], shape (n_times,); no time courses when None.
+    outputs : mapping, optional
+        Name -> (dtype, fill value, units, long name) of each summary output.
     """
     import warnings
 
@@ -178,6 +195,16 @@ def open_existing(path: Path) -> dict[str, Any] | None:
     """The attributes of the store at ``path``, or None if there is none.
 
     Raises :class:`InputError` if ``path`` exists but is not a sweep store.
+
+    Parameters
+    ----------
+    path : pathlib.Path
+        Where the store would be.
+
+    Returns
+    -------
+    dict or None
+        The store's attributes; None when nothing is at ``path``.
     """
     path = Path(path)
     if not path.exists():
@@ -193,7 +220,18 @@ def open_existing(path: Path) -> dict[str, Any] | None:
 
 
 def done_chunks(path: Path) -> np.ndarray:
-    """Boolean mask of the chunks whose outputs are all written."""
+    """Boolean mask of the chunks whose outputs are all written.
+
+    Parameters
+    ----------
+    path : pathlib.Path
+        The store.
+
+    Returns
+    -------
+    numpy.ndarray
+        Shape (n_chunks,), dtype bool.
+    """
     group = _open_group(path)
     arr = group["chunk_done"]
     try:
@@ -207,7 +245,18 @@ def done_chunks(path: Path) -> np.ndarray:
 
 
 def remove_partial_files(path: Path) -> int:
-    """Delete the temporary files (``*.partial``) a killed writer left inside the store."""
+    """Delete the temporary files (``*.partial``) a killed writer left inside the store.
+
+    Parameters
+    ----------
+    path : pathlib.Path
+        The store.
+
+    Returns
+    -------
+    int
+        Number of files deleted.
+    """
     count = 0
     for tmp in Path(path).rglob("*.partial"):
         with contextlib.suppress(FileNotFoundError):
@@ -218,7 +267,18 @@ def remove_partial_files(path: Path) -> int:
 
 def remove_skeleton_leftovers(path: Path) -> int:
     """Delete the temporary folders (``.NAME.*.partial`` beside the store) of skeletons whose
-    writer was cut short (:func:`create_store` renames a finished one into place)."""
+    writer was cut short (:func:`create_store` renames a finished one into place).
+
+    Parameters
+    ----------
+    path : pathlib.Path
+        The store.
+
+    Returns
+    -------
+    int
+        Number of folders deleted.
+    """
     path = Path(path)
     count = 0
     for tmp in path.parent.glob(f".{path.name}.*.partial"):
@@ -270,6 +330,19 @@ def write_chunk(path: Path, lo: int, hi: int, chunk: int, outputs: Mapping[str, 
     The outputs' arrays are written concurrently, in one pass of Zarr's asynchronous API
     (measured: ~15 ms instead of ~45 ms for a sweep's 19 arrays, one after the other); the
     chunk is marked done only once they are all written.
+
+    Parameters
+    ----------
+    path : pathlib.Path
+        The store.
+    lo, hi : int
+        Half-open range of the chunk's members.
+    chunk : int
+        Chunk index.
+    outputs : mapping of str to numpy.ndarray
+        Each output's values for the members, shape (hi - lo,) or (hi - lo, n_times).
+    key : str
+        The store's spec digest (which opened store to reuse).
     """
     import asyncio
 
@@ -285,10 +358,39 @@ def write_chunk(path: Path, lo: int, hi: int, chunk: int, outputs: Mapping[str, 
 
 
 def read_factors(path: Path, names, lo: int, hi: int, key: str = "") -> dict[str, np.ndarray]:
-    """The factor values of members ``lo:hi`` as stored."""
+    """The factor values of members ``lo:hi`` as stored.
+
+    Parameters
+    ----------
+    path : pathlib.Path
+        The store.
+    names : sequence of str
+        Factor names.
+    lo, hi : int
+        Half-open range of members.
+    key : str
+        The store's spec digest (which opened store to reuse).
+
+    Returns
+    -------
+    dict of str to numpy.ndarray
+        Each factor's values, shape (hi - lo,), float.
+    """
     group = _cached_group(path, key)
     return {name: np.asarray(group[name][lo:hi], dtype=float) for name in names}
 
 
 def attrs_json(value: Any) -> str:
+    """A value as compact JSON with sorted keys (the store's attributes compare as text).
+
+    Parameters
+    ----------
+    value : object
+        Anything :func:`json.dumps` writes.
+
+    Returns
+    -------
+    str
+        The JSON text.
+    """
     return json.dumps(value, sort_keys=True, separators=(",", ":"))

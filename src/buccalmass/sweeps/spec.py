@@ -74,19 +74,49 @@ class Factor:
     values: tuple[float, ...] | None = None
 
     def scale(self, u: np.ndarray) -> np.ndarray:
-        """Map unit-interval samples ``u`` [-] to this factor's values [its unit]."""
+        """Map unit-interval samples ``u`` [-] to this factor's values [its unit].
+
+        Parameters
+        ----------
+        u : numpy.ndarray
+            Samples in [0, 1) [-], any shape.
+
+        Returns
+        -------
+        numpy.ndarray
+            Same shape: low + u (high - low) for a range; for a list, the entry of u's equal-width
+            bin.
+        """
         if self.values is not None:
             idx = np.minimum((np.asarray(u) * len(self.values)).astype(np.int64), len(self.values) - 1)
             return np.asarray(self.values, dtype=float)[idx]
         return self.low + np.asarray(u, dtype=float) * (self.high - self.low)
 
     def grid(self, n: int) -> np.ndarray:
-        """``n`` evenly spaced values over the range, or the list [its unit]."""
+        """``n`` evenly spaced values over the range, or the list [its unit].
+
+        Parameters
+        ----------
+        n : int
+            Number of points of a range (ignored for a list).
+
+        Returns
+        -------
+        numpy.ndarray
+            Shape (n,) for a range (both ends included), the list's length for a list.
+        """
         if self.values is not None:
             return np.asarray(self.values, dtype=float)
         return np.linspace(self.low, self.high, n)
 
     def canonical(self) -> dict[str, Any]:
+        """The factor as plain JSON data: its kind, unit and range or list.
+
+        Returns
+        -------
+        dict
+            ``kind``, ``unit`` and ``range`` ([low, high]) or ``values``.
+        """
         out: dict[str, Any] = {"kind": self.kind, "unit": self.unit}
         if self.values is not None:
             out["values"] = list(self.values)
@@ -117,6 +147,7 @@ class SweepSpec:
 
     @property
     def closed_loop(self) -> bool:
+        """Whether the members run a controller (a closed loop) rather than a stimulus."""
         return self.controller is not None
 
     @property
@@ -126,10 +157,12 @@ class SweepSpec:
 
     @property
     def factor_names(self) -> tuple[str, ...]:
+        """The factors' names, in the spec's order."""
         return tuple(f.name for f in self.factors)
 
     @property
     def placeholders(self) -> tuple[str, ...]:
+        """The names of the factors that fill the stimulus template's ``{placeholders}``."""
         return tuple(f.name for f in self.factors if f.kind == "placeholder")
 
     @property
@@ -145,11 +178,24 @@ class SweepSpec:
         return self.n
 
     def base_parameters(self) -> Parameters:
-        """The parameter set every member starts from: the defaults with ``[set]`` applied."""
+        """The parameter set every member starts from: the defaults with ``[set]`` applied.
+
+        Returns
+        -------
+        Parameters
+            The base set (SI units).
+        """
         return Parameters.default().replace(**dict(self.fixed))
 
     def canonical(self) -> dict[str, Any]:
-        """Everything that decides the store's content, as plain JSON data (no file paths)."""
+        """Everything that decides the store's content, as plain JSON data (no file paths).
+
+        Returns
+        -------
+        dict
+            ``stimulus``, ``duration_s`` [s], ``form``, ``design``, ``factors``, ``set`` and
+            ``save`` (``dt`` [s]).
+        """
         stim: Any
         if self.closed_loop:
             stim = {"controller": _plain(self.controller), "load": _plain(self.load)}
@@ -168,10 +214,31 @@ class SweepSpec:
         }
 
     def canonical_json(self) -> str:
+        """:meth:`canonical` as compact JSON with sorted keys (compared to tell one store's maker).
+
+        Returns
+        -------
+        str
+            The JSON text.
+        """
         return json.dumps(self.canonical(), sort_keys=True, separators=(",", ":"))
 
     def with_design(self, kind: str, n: int) -> "SweepSpec":
-        """A copy with another design (used by ``sensitivity``)."""
+        """A copy with another design (used by ``sensitivity``).
+
+        Parameters
+        ----------
+        kind : str
+            The design's kind (``"grid"``, ``"sobol"``, ``"lhs"``, ``"random"``, ``"saltelli"``,
+            ``"morris"``).
+        n : int
+            Its size parameter.
+
+        Returns
+        -------
+        SweepSpec
+            The copy.
+        """
         from dataclasses import replace
 
         return replace(self, design=kind, n=n)
@@ -238,7 +305,13 @@ def _factor_items(raw: Mapping[str, Any]) -> list[tuple[str, Any]]:
 
 
 def examples() -> dict[str, Path]:
-    """The example specs shipped with the package, ``{name: path}`` (``data/examples/*.toml``)."""
+    """The example specs shipped with the package, ``{name: path}`` (``data/examples/*.toml``).
+
+    Returns
+    -------
+    dict of str to pathlib.Path
+        File stem -> path, sorted by name.
+    """
     from importlib import resources
 
     folder = resources.files("buccalmass").joinpath("data/examples")
@@ -247,7 +320,25 @@ def examples() -> dict[str, Path]:
 
 def load_spec(path: str | Path, design_required: bool = True) -> SweepSpec:
     """Read and check a sweep spec file (TOML); ``design_required=False``: [design] may be
-    left out (``sensitivity`` makes its own design and takes only the seed from it)."""
+    left out (``sensitivity`` makes its own design and takes only the seed from it).
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The spec file, or the name of a shipped example (:func:`examples`).
+    design_required : bool
+        Whether a ``[design]`` table must be given.
+
+    Returns
+    -------
+    SweepSpec
+        The checked spec.
+
+    Raises
+    ------
+    InputError
+        When the file cannot be read or the spec is invalid (:func:`parse_spec`).
+    """
     path = Path(path)
     if not path.exists() and path.name == str(path) and path.stem in examples():
         path = examples()[path.stem]  # a shipped example, by name
@@ -286,7 +377,20 @@ def _template_fields(template: str, where: str) -> dict[str, str]:
 
 
 def member_stimulus(template: str, values: Mapping[str, float]) -> Stimulus:
-    """The stimulus of one member: ``template`` with its placeholders filled in [Hz, s]."""
+    """The stimulus of one member: ``template`` with its placeholders filled in [Hz, s].
+
+    Parameters
+    ----------
+    template : str
+        Inline pulses with ``{placeholder}`` fields (``--pulses`` grammar).
+    values : mapping of str to float
+        Each placeholder's value, in its field's unit ([Hz] or [s]).
+
+    Returns
+    -------
+    Stimulus
+        The member's stimulus.
+    """
     return parse_pulses(template.format_map({k: repr(float(v)) for k, v in values.items()}))
 
 
@@ -540,6 +644,16 @@ def check_members(spec: SweepSpec) -> None:
     Parameter ranges were checked at both ends (allowed ranges are intervals); a stimulus
     template is checked at every combination of its placeholders' extreme values (the
     corners of the box), where overlapping or reversed pulses would first show.
+
+    Parameters
+    ----------
+    spec : SweepSpec
+        The sweep's specification.
+
+    Raises
+    ------
+    InputError
+        Naming the corner at which a stimulus cannot be built.
     """
     if spec.stimulus_template is None:
         return
@@ -571,6 +685,16 @@ def design_table(spec: SweepSpec) -> dict[str, np.ndarray]:
     1.3-1.7 s of CPU to import in the command's process, on the critical path of a sweep's
     start on 2 cores (CHANGELOG.md, "Start-up, sixth pass").  Sobol' sequences need
     SciPy's direction numbers and scrambling, and import it.
+
+    Parameters
+    ----------
+    spec : SweepSpec
+        The sweep's specification.
+
+    Returns
+    -------
+    dict of str to numpy.ndarray
+        Factor name -> values, shape (n_members,).
     """
     d = len(spec.factors)
     if spec.design == "grid":
@@ -596,7 +720,24 @@ def design_table(spec: SweepSpec) -> dict[str, np.ndarray]:
 
 
 def check_out(out) -> Path:
-    """``--out`` as a Path; InputError unless it names a Zarr folder (``*.zarr``)."""
+    """``--out`` as a Path; InputError unless it names a Zarr folder (``*.zarr``).
+
+    Parameters
+    ----------
+    out : str or pathlib.Path
+        The ``--out`` argument.
+
+    Returns
+    -------
+    pathlib.Path
+        ``out``.
+
+    Raises
+    ------
+    InputError
+        When ``out`` does not end in ``.zarr``, is a file, or its nearest existing folder is
+        not writable.
+    """
     out = Path(out)
     if out.suffix != ".zarr":
         raise InputError(f"--out {out}: a sweep store is a Zarr folder; name it *.zarr")

@@ -442,5 +442,18 @@ class Explorer:
 
 
 def create_app(base: Parameters | None = None, params_file: str | None = None):
-    """A new page (one per browser session)."""
+    """A new page (one per browser session).
+
+    Parameters
+    ----------
+    base : Parameters, optional
+        The parameters the page starts from; the defaults when None.
+    params_file : str, optional
+        The ``--params`` file they came from (named in the page's command line).
+
+    Returns
+    -------
+    panel.Row
+        The page's layout.
+    """
     return Explorer(base, params_file).layout

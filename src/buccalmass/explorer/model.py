@@ -69,7 +69,25 @@ class Settings:
     label: str = "I2 alone (Fig 4c)"
 
     def with_override(self, name: str, value: float) -> "Settings":
-        """A copy with parameter ``name`` set to ``value`` (validated against its range)."""
+        """A copy with parameter ``name`` set to ``value`` (validated against its range).
+
+        Parameters
+        ----------
+        name : str
+            A parameter's name.
+        value : float
+            Its new value, in its SI unit.
+
+        Returns
+        -------
+        Settings
+            The copy; an earlier change of name is replaced.
+
+        Raises
+        ------
+        InputError
+            For an unknown name or a value out of range.
+        """
         if name not in SPECS:
             raise InputError(f"unknown parameter {name!r}")
         value = SPECS[name].check(value)
@@ -82,7 +100,23 @@ def _pulse_list(hz: float, on: float, off: float):
 
 
 def stimulus_of(settings: Settings) -> Stimulus:
-    """The stimulus of ``settings``: the synthetic recording's, or the square pulses."""
+    """The stimulus of ``settings``: the synthetic recording's, or the square pulses.
+
+    Parameters
+    ----------
+    settings : Settings
+        The explorer's settings (pulses [Hz, s], duration [s], parameter changes [SI]).
+
+    Returns
+    -------
+    Stimulus
+        The stimulus [Hz over s].
+
+    Raises
+    ------
+    InputError
+        For a duration <= 0 or a pulse that ends before it starts.
+    """
     if settings.recording:
         return _recording_stimulus(settings.recording)
     if settings.duration_s <= 0:
@@ -112,14 +146,38 @@ def _recording_stimulus(kind: str) -> Stimulus:
 
 
 def run_duration_of(settings: Settings) -> float:
-    """Length of the run [s]: the recording's, or the settings' duration."""
+    """Length of the run [s]: the recording's, or the settings' duration.
+
+    Parameters
+    ----------
+    settings : Settings
+        The explorer's settings (pulses [Hz, s], duration [s], parameter changes [SI]).
+
+    Returns
+    -------
+    float
+        The duration [s].
+    """
     if settings.recording:
         return float(_recording(settings.recording).recording.duration_s)
     return float(settings.duration_s)
 
 
 def parameters_of(settings: Settings, base: Parameters) -> Parameters:
-    """``base`` with the settings' parameter changes."""
+    """``base`` with the settings' parameter changes.
+
+    Parameters
+    ----------
+    settings : Settings
+        The explorer's settings (pulses [Hz, s], duration [s], parameter changes [SI]).
+    base : Parameters
+        The set the changes apply to.
+
+    Returns
+    -------
+    Parameters
+        The run's parameters.
+    """
     return base.replace(**dict(settings.overrides)) if settings.overrides else base
 
 
@@ -136,7 +194,20 @@ def _simulate(stimulus, params: Parameters, duration: float, summary_only: bool 
 
 
 def simulate_settings(settings: Settings, base: Parameters) -> xr.Dataset:
-    """The run of ``settings`` (what ``command_line`` gives on the command line)."""
+    """The run of ``settings`` (what ``command_line`` gives on the command line).
+
+    Parameters
+    ----------
+    settings : Settings
+        The explorer's settings (pulses [Hz, s], duration [s], parameter changes [SI]).
+    base : Parameters
+        The set the changes apply to.
+
+    Returns
+    -------
+    xarray.Dataset
+        The quasi-static run's time courses over time [s] and its summary.
+    """
     return _simulate(stimulus_of(settings), parameters_of(settings, base), run_duration_of(settings))
 
 
@@ -174,6 +245,23 @@ def preset_settings(name: str, base: Parameters) -> Settings:
     * I2 alone: 20 Hz for 8 s (Fig 4c); Fig 5 A: with F_oI2 x 3; Fig 5 B: tau / 3
       (:mod:`buccalmass.analysis.static`);
     * the synthetic recordings of :mod:`buccalmass.recordings.synth` (seed 0).
+
+    Parameters
+    ----------
+    name : str
+        One of :data:`PRESETS`.
+    base : Parameters
+        The parameters (the bite's onset and Fig 5's changes are computed from them).
+
+    Returns
+    -------
+    Settings
+        The preset's settings.
+
+    Raises
+    ------
+    InputError
+        For an unknown preset.
     """
     from ..analysis.static import fast_activation_parameters, fo_x3_parameters
 
@@ -202,7 +290,20 @@ def preset_settings(name: str, base: Parameters) -> Settings:
 
 def summary_value(run: xr.Dataset, name: str) -> float:
     """A run's summary number (``peak_protraction_bml`` [BML], ``peak_time_s`` [s], ...), whether
-    the solver returns it as a variable or as an attribute."""
+    the solver returns it as a variable or as an attribute.
+
+    Parameters
+    ----------
+    run : xarray.Dataset
+        A run of :func:`simulate_settings`.
+    name : str
+        The summary's name.
+
+    Returns
+    -------
+    float
+        Its value, in its unit.
+    """
     return float(run[name].values) if name in run.data_vars and run[name].ndim == 0 else float(run.attrs[name])
 
 
@@ -213,6 +314,21 @@ def run_summary(run: xr.Dataset, params: Parameters) -> dict:
     ``equilibrium``: the equilibria at the activations at the end; the one nearest the
     final position, and whether the run reached it (|v| < 0.1 mm/s and within it, or
     within 0.01 BML of a point).
+
+    Parameters
+    ----------
+    run : xarray.Dataset
+        A run of :func:`simulate_settings`.
+    params : Parameters
+        The run's parameters.
+
+    Returns
+    -------
+    dict
+        peak_protraction_bml [BML], peak_time_s [s], i1i3_protracts, end (the
+        last sample's x_bml [BML], v_m_s [m/s], act_i2 [-], act_i1i3 [-]),
+        nearest_equilibrium (an entry of the equilibria report, or None) and
+        equilibrium_reached.
     """
     from ..analysis.equilibria import equilibria_report
 
@@ -236,7 +352,22 @@ def run_summary(run: xr.Dataset, params: Parameters) -> dict:
 
 def phase_portrait(act_i2: float, act_i1i3: float, params: Parameters, n: int = 221) -> dict:
     """Fig 7 at constant activations: the relaxed phase curve v(X) at F_M = 0 over
-    displacements [BML] and the equilibria (:func:`buccalmass.analysis.equilibria.equilibria_report`)."""
+    displacements [BML] and the equilibria (:func:`buccalmass.analysis.equilibria.equilibria_report`).
+
+    Parameters
+    ----------
+    act_i2, act_i1i3 : float
+        Constant activations Act [-], clipped to [0, 1].
+    params : Parameters
+        The parameters.
+    n : int
+        Number of displacements from -0.2 to 0.9 BML.
+
+    Returns
+    -------
+    dict
+        x_bml [BML] and v_m_s [m/s], each shape (n,), and report (the equilibria).
+    """
     from ..analysis.equilibria import equilibria_report
     from ..dynamics import quasi_static_velocity
 
@@ -250,7 +381,23 @@ def phase_portrait(act_i2: float, act_i1i3: float, params: Parameters, n: int = 
 
 def timing_grid(params: Parameters, n_delays: int = 17, n_freqs: int = 16) -> xr.Dataset:
     """Peak protraction over I1/I3 onset delay x frequency with the timing map's protocol
-    (:class:`buccalmass.analysis.timing.TimingProtocol`), as one batch of the compiled solver (summary only)."""
+    (:class:`buccalmass.analysis.timing.TimingProtocol`), as one batch of the compiled solver (summary only).
+
+    Parameters
+    ----------
+    params : Parameters
+        The parameters.
+    n_delays : int
+        Number of I1/I3 onset delays over the protocol's range [s].
+    n_freqs : int
+        Number of I1/I3 frequencies over the protocol's range [Hz].
+
+    Returns
+    -------
+    xarray.Dataset
+        peak_protraction_bml [BML] over (i1i3_hz [Hz], delay_s [s]), with the
+        protocol in its attributes.
+    """
     from ..analysis.timing import BITE_SWALLOW_THRESHOLD_BML, TimingProtocol, timing_stimulus
 
     protocol = TimingProtocol()
@@ -269,7 +416,22 @@ def timing_grid(params: Parameters, n_delays: int = 17, n_freqs: int = 16) -> xr
 
 
 def timing_cell_settings(delay_s: float, i1i3_hz: float, current: Settings) -> Settings:
-    """The settings of one timing-map cell (its protocol; the current parameter changes kept)."""
+    """The settings of one timing-map cell (its protocol; the current parameter changes kept).
+
+    Parameters
+    ----------
+    delay_s : float
+        I1/I3 onset delay [s].
+    i1i3_hz : float
+        I1/I3 frequency [Hz].
+    current : Settings
+        The settings whose parameter changes are kept.
+
+    Returns
+    -------
+    Settings
+        The cell's settings (times rounded to 0.01 s, the frequency to 0.01 Hz).
+    """
     from ..analysis.timing import TimingProtocol
 
     p = TimingProtocol()
@@ -286,7 +448,18 @@ def _num(x: float) -> str:
 
 
 def pulses_text(settings: Settings) -> str:
-    """The ``--pulses`` form of the settings' square pulses (empty if none)."""
+    """The ``--pulses`` form of the settings' square pulses (empty if none).
+
+    Parameters
+    ----------
+    settings : Settings
+        The explorer's settings (pulses [Hz, s], duration [s], parameter changes [SI]).
+
+    Returns
+    -------
+    str
+        E.g. "i2=20@0-8;i1i3=20@3-8".
+    """
     parts = []
     for name in ("i2", "i1i3"):
         hz, on, off = (getattr(settings, f"{name}_{k}") for k in ("hz", "on_s", "off_s"))
@@ -296,7 +469,22 @@ def pulses_text(settings: Settings) -> str:
 
 
 def command_line(settings: Settings, params_file: str | None = None, out: str = "run.csv") -> str:
-    """The ``buccalmass simulate`` command that computes the same run."""
+    """The ``buccalmass simulate`` command that computes the same run.
+
+    Parameters
+    ----------
+    settings : Settings
+        The explorer's settings (pulses [Hz, s], duration [s], parameter changes [SI]).
+    params_file : str, optional
+        A --params file to name.
+    out : str
+        The --out file to name.
+
+    Returns
+    -------
+    str
+        The shell command (for a synthetic recording, its synth command first).
+    """
     sets = [f"--set {n}={_num(v)}" for n, v in settings.overrides]
     base = [f"--params {shlex.quote(params_file)}"] if params_file else []
     if settings.recording:
@@ -311,7 +499,20 @@ def command_line(settings: Settings, params_file: str | None = None, out: str = 
 
 
 def parameters_file_text(settings: Settings, base: Parameters) -> str:
-    """A JSON parameters file (``--params``) of every value that differs from the defaults."""
+    """A JSON parameters file (``--params``) of every value that differs from the defaults.
+
+    Parameters
+    ----------
+    settings : Settings
+        The explorer's settings (pulses [Hz, s], duration [s], parameter changes [SI]).
+    base : Parameters
+        The set the changes apply to.
+
+    Returns
+    -------
+    str
+        JSON {name: value} in SI units, with a final newline.
+    """
     params = parameters_of(settings, base)
     default = Parameters.default()
     changed = {n: float(params[n]) for n in PARAMETER_NAMES if params[n] != default[n]}
@@ -319,7 +520,20 @@ def parameters_file_text(settings: Settings, base: Parameters) -> str:
 
 
 def parameter_help(name: str, value: float) -> str:
-    """Unit, allowed range and source of parameter ``name`` (one line)."""
+    """Unit, allowed range and source of parameter ``name`` (one line).
+
+    Parameters
+    ----------
+    name : str
+        A parameter's name.
+    value : float
+        Its current value, in its SI unit.
+
+    Returns
+    -------
+    str
+        E.g. "F_oI2 [N], allowed [0, inf), default 0.36, now 0.72; Table 1".
+    """
     s = SPECS[name]
     lo = "-inf" if s.min is None else f"{s.min:g}"
     hi = "inf" if s.max is None else f"{s.max:g}"

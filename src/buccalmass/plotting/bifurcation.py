@@ -51,7 +51,19 @@ def _panel(ax, ds) -> None:
 
 
 def plot_bifurcation(*datasets) -> Figure:
-    """One panel per bifurcation dataset (e.g. the I2 sweep and the I1/I3 sweep)."""
+    """One panel per bifurcation dataset (e.g. the I2 sweep and the I1/I3 sweep).
+
+    Parameters
+    ----------
+    *datasets : xarray.Dataset
+        Equilibria over an activation sweep (activation [-], level [-], kind,
+        stability, position_bml/lo_bml/hi_bml [BML]; levels in the attributes).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure (not attached to pyplot).
+    """
     fig = Figure(figsize=(6 * len(datasets), 4.8), layout="constrained")
     axes = np.atleast_1d(fig.subplots(1, len(datasets)))
     for ax, ds in zip(axes, datasets):

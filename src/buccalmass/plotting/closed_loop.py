@@ -15,7 +15,21 @@ __all__ = ["plot_closed_loop_runs", "plot_x_on_sweep"]
 
 
 def plot_closed_loop_runs(runs: dict, unstable_bml: float | None = None) -> Figure:
-    """One row per run (``{title: Dataset}``): X [BML], and I2/I1/I3 drive and the grasper closed as bars below."""
+    """One row per run (``{title: Dataset}``): X [BML], and I2/I1/I3 drive and the grasper closed as bars below.
+
+    Parameters
+    ----------
+    runs : dict of str to xarray.Dataset
+        Closed-loop runs by title: x_bml [BML], i2_hz, i1i3_hz [Hz] and, where present,
+        grasp [-] and load_n [N] over time [s].
+    unstable_bml : float, optional
+        Position of the unstable equilibrium of I1/I3 alone [BML], drawn as a line.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure (not attached to pyplot).
+    """
     fig = Figure(figsize=(10, 2.4 * len(runs)), layout="constrained")
     axes = np.atleast_1d(fig.subplots(len(runs), 1, sharex=True))
     for ax, (title, ds) in zip(axes, runs.items()):
@@ -42,7 +56,24 @@ def plot_closed_loop_runs(runs: dict, unstable_bml: float | None = None) -> Figu
 
 
 def plot_x_on_sweep(x_on, classes, periods, unstable_bml: float) -> Figure:
-    """Behaviour and last period [s] against x_on [BML] (reduced controller, only x_on changed)."""
+    """Behaviour and last period [s] against x_on [BML] (reduced controller, only x_on changed).
+
+    Parameters
+    ----------
+    x_on : array_like
+        The switch position x_on of each run [BML], shape (n,).
+    classes : array_like of str
+        Each run's behaviour ("swallow", "mixed" or "bite"), shape (n,).
+    periods : array_like
+        Each run's last cycle period [s], shape (n,).
+    unstable_bml : float
+        Position of the unstable equilibrium of I1/I3 alone [BML].
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure (not attached to pyplot).
+    """
     fig = Figure(figsize=(7, 3.6), layout="constrained")
     ax = fig.subplots()
     colours = {"swallow": "tab:blue", "mixed": "tab:orange", "bite": "tab:red"}

@@ -29,7 +29,20 @@ def _runs(mask):
 
 
 def plot_continuation(report: dict) -> Figure:
-    """The equilibrium curves of ``report`` (and its fold curves, in a second panel if any)."""
+    """The equilibrium curves of ``report`` (and its fold curves, in a second panel if any).
+
+    Parameters
+    ----------
+    report : dict
+        A continuation report: branches (x_bml [BML], value in the continued
+        parameter's unit, edge_of_equilibrium_set, attracting), folds and, if any,
+        fold_curves.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure (not attached to pyplot).
+    """
     curves = report.get("fold_curves", [])
     fig = Figure(figsize=(11 if curves else 6.5, 4.6))
     axes = fig.subplots(1, 2 if curves else 1, squeeze=False)[0]

@@ -103,13 +103,39 @@ class CutawayGeometry:
 
     @classmethod
     def from_params(cls, params) -> "CutawayGeometry":
+        """The drawing's geometry from a parameter set.
+
+        Parameters
+        ----------
+        params : Parameters
+            Its sphere_radius [m], ring_volume [m^3], hinge_zero_position [m],
+            rest_position [m] and buccal_mass_length [m] are used.
+
+        Returns
+        -------
+        CutawayGeometry
+            Those five values.
+        """
         return cls(*(float(params[n]) for n in ("sphere_radius", "ring_volume", "hinge_zero_position",
                                                  "rest_position", "buccal_mass_length")))
 
 
 def run_state_at(run, t: float) -> dict[str, float]:
     """The variables of :data:`STATE_VARIABLES` at time ``t`` [s], linearly interpolated in the run
-    (a Dataset, or a dict of its arrays with ``time``)."""
+    (a Dataset, or a dict of its arrays with ``time``).
+
+    Parameters
+    ----------
+    run : xarray.Dataset or dict
+        Time courses with time [s] and the :data:`STATE_VARIABLES` (SI units, x_bml in [BML]).
+    t : float
+        Time [s].
+
+    Returns
+    -------
+    dict of str to float
+        Each state variable at t.
+    """
     time = run["time"].values if hasattr(run["time"], "values") else run["time"]
     return {name: float(np.interp(t, time, getattr(run[name], "values", run[name]))) for name in STATE_VARIABLES}
 
@@ -179,12 +205,24 @@ class Cutaway:
         }
 
     def moving_artists(self) -> list:
-        """The artists :meth:`update` changes (for blitting: everything else stays still)."""
+        """The artists :meth:`update` changes (for blitting: everything else stays still).
+
+        Returns
+        -------
+        list of matplotlib.artist.Artist
+            The moving artists.
+        """
         return [self.i2_line, self.hinge_line, self.sphere, *self.tubes, self.force_axis, *self.arrows.values(),
                 *self.labels.values()]
 
     def update(self, state: dict[str, float]) -> None:
-        """Move the drawing to ``state`` (:data:`STATE_VARIABLES`, SI units)."""
+        """Move the drawing to ``state`` (:data:`STATE_VARIABLES`, SI units).
+
+        Parameters
+        ----------
+        state : dict of str to float
+            The state, as :func:`run_state_at` returns it.
+        """
         g = self.geometry
         c = cut_through(state["x_m"], g.sphere_radius, g.ring_volume)
         mm = 1e3
@@ -288,6 +326,13 @@ class MovieFrame:
 
         The still parts are rendered once; each frame restores them and draws only the
         moving artists on top (matplotlib's blitting), several times faster than a full draw.
+
+        Parameters
+        ----------
+        t : float
+            Model time [s].
+        equilibria : list of dict, optional
+            The equilibria at this moment's activations; none marked when None.
         """
         if self._background is None:
             for artist in self._moving():
@@ -314,5 +359,11 @@ class MovieFrame:
             self.figure.draw_artist(artist)
 
     def rgb(self) -> np.ndarray:
-        """The rendered frame as an (height, width, 3) uint8 array."""
+        """The rendered frame as an (height, width, 3) uint8 array.
+
+        Returns
+        -------
+        numpy.ndarray
+            Shape (height, width, 3), dtype uint8 (RGB).
+        """
         return np.asarray(self.canvas.buffer_rgba())[:, :, :3].copy()

@@ -15,7 +15,20 @@ __all__ = ["plot_cycle", "plot_branch"]
 
 
 def plot_cycle(report: dict) -> Figure:
-    """X over one period with the events (top), the iPRC to X and to a load pulse (bottom)."""
+    """X over one period with the events (top), the iPRC to X and to a load pulse (bottom).
+
+    Parameters
+    ----------
+    report : dict
+        A cycle report: orbit (t_s [s], x_bml [BML]), events, period_s [s],
+        multiplier_moduli [-], controller, behaviour and optionally prc
+        (t_s [s], z_s_per_unit: phase response [s per unit of X [m] and of load [N]]).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure (not attached to pyplot).
+    """
     fig = Figure(figsize=(8, 6.5))
     ax1, ax2 = fig.subplots(2, 1, sharex=True)
     t, x = np.asarray(report["orbit"]["t_s"]), np.asarray(report["orbit"]["x_bml"])
@@ -45,7 +58,23 @@ def plot_cycle(report: dict) -> Figure:
 
 def plot_branch(rows: list, parameter: str, unit: str = "") -> Figure:
     """Period and multiplier moduli along a continuation of the cycle; behaviour changes and lost
-    cycles marked."""
+    cycles marked.
+
+    Parameters
+    ----------
+    rows : list of dict
+        One per continuation step: value (the parameter), period_s [s], status,
+        behaviour, multipliers (pairs (re, im) [-]) and optionally change.
+    parameter : str
+        The continued parameter's name (the x-axis label).
+    unit : str
+        Its unit, for the label.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure (not attached to pyplot).
+    """
     fig = Figure(figsize=(7, 5.5))
     ax1, ax2 = fig.subplots(2, 1, sharex=True)
     v = np.array([r["value"] for r in rows])

@@ -42,6 +42,11 @@ def plot_fig4(curves, i2_limit_bml: float, transition_bml: float, i1i3_onset_bml
         Model's I1/I3 transition point [BML] (panel e).
     i1i3_onset_bml : float
         Displacement beyond which I1/I3 is added in panel f [BML].
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure (not attached to pyplot).
     """
     x = curves.x_bml.values
     fig = Figure(figsize=(13, 8), layout="constrained")
@@ -104,6 +109,11 @@ def plot_fig5(curves, limits: dict[str, float], runs: dict[str, object]) -> Figu
         Static limits [BML] keyed ``"I2"``, ``"A"``, ``"B"``.
     runs : dict of str to xarray.Dataset
         Runs to plot against time, keyed by label.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure (not attached to pyplot).
     """
     x = curves.x_bml.values
     fig = Figure(figsize=(13, 5), layout="constrained")

@@ -21,7 +21,18 @@ TITLES = {"rest": "a  no muscle active", "i2_max": "b  I2 maximally active", "i1
 
 
 def draw_equilibria(ax, report: dict, y: float = 0.0) -> None:
-    """Mark the equilibria of one :func:`equilibria_report` on ``ax`` at height ``y``."""
+    """Mark the equilibria of one :func:`equilibria_report` on ``ax`` at height ``y``.
+
+    Parameters
+    ----------
+    ax : matplotlib.axes.Axes
+        The axes to draw on (x in [BML]).
+    report : dict
+        An equilibria report (equilibria: points at position_bml [BML] and zones
+        lo_bml-hi_bml [BML], each with its stability).
+    y : float
+        Height of the marks, in the axes' y unit.
+    """
     for e in report["equilibria"]:
         if e["kind"] == "zone":
             ax.axvspan(e["lo_bml"], e["hi_bml"], color="tab:green", alpha=0.25, lw=0)
@@ -34,7 +45,19 @@ def draw_equilibria(ax, report: dict, y: float = 0.0) -> None:
 
 
 def plot_fig7(data: dict) -> Figure:
-    """The three phase portraits of Fig 7 from :func:`~buccalmass.analysis.equilibrium_figures.fig7` data."""
+    """The three phase portraits of Fig 7 from :func:`~buccalmass.analysis.equilibrium_figures.fig7` data.
+
+    Parameters
+    ----------
+    data : dict
+        For "rest", "i2_max" and "i1i3_max": trajectories (x_bml [BML],
+        v_m_s [m/s]), curve_x_bml [BML], curve_v_m_s [m/s] and report.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure (not attached to pyplot).
+    """
     fig = Figure(figsize=(12, 4.2), layout="constrained")
     axes = fig.subplots(1, 3, sharex=True)
     for ax, key in zip(axes, ("rest", "i2_max", "i1i3_max")):

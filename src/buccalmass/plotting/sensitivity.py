@@ -12,6 +12,21 @@ def plot_sensitivity(indices: Mapping[str, Mapping[str, Mapping[str, float]]], m
 
     Sobol: first-order ``S1`` and total ``ST`` side by side; Morris: ``mu_star`` (and ``sigma``).
     Returns a matplotlib Figure.
+
+    Parameters
+    ----------
+    indices : mapping
+        Output -> factor -> index name -> value (:func:`buccalmass.sweeps.sensitivity.analyze`'s
+        indices).
+    method : {"sobol", "morris"}
+        Which indices to draw.
+    n : int
+        Base samples or trajectories (in the title).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure (made with pyplot on the Agg backend).
     """
     import matplotlib
 

@@ -16,7 +16,24 @@ _COLOURS = {"equivalent": "tab:green", "not equivalent": "tab:red"}
 
 def plot_metric(metric: str, rows: list[dict], info: tuple) -> Figure:
     """Each comparison of one metric: the animals' mean ± SD (bar) and the TOST bound (shaded),
-    the model's value (dot; green equivalent, red not, grey not tested)."""
+    the model's value (dot; green equivalent, red not, grey not tested).
+
+    Parameters
+    ----------
+    metric : str
+        The metric's name (a key of :data:`buccalmass.validation.metrics.METRICS`).
+    rows : list of dict
+        One per comparison: animal_mean, animal_sd (or None), bound (or None) and
+        model in the metric's SI unit, verdict, behaviour, model_source.
+    info : tuple
+        The metric's (SI unit, display unit, display scale [display unit per SI unit],
+        description).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure (not attached to pyplot).
+    """
     _, unit, scale, description = info
     fig = Figure(figsize=(8, 0.5 + 0.42 * max(len(rows), 2)), layout="constrained")
     ax = fig.subplots()
@@ -35,7 +52,22 @@ def plot_metric(metric: str, rows: list[dict], info: tuple) -> Figure:
 
 
 def plot_curve(curve, model_curves: dict, phase: np.ndarray) -> Figure:
-    """A user's translation curve (mean ± SD, 0 at phase 0) and the model's normalised cycles [mm]."""
+    """A user's translation curve (mean ± SD, 0 at phase 0) and the model's normalised cycles [mm].
+
+    Parameters
+    ----------
+    curve : AnimalCurve
+        An animal's curve: phase [-], mean_m and sd_m [m], source, behaviour.
+    model_curves : dict of str to array_like
+        The model's translation [m] over phase by source.
+    phase : numpy.ndarray
+        Phase of the cycle [-], shape (n,).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure (not attached to pyplot).
+    """
     fig = Figure(figsize=(6.5, 4), layout="constrained")
     ax = fig.subplots()
     ax.fill_between(curve.phase, 1e3 * (curve.mean_m - curve.sd_m), 1e3 * (curve.mean_m + curve.sd_m), color="0.85",
@@ -51,7 +83,20 @@ def plot_curve(curve, model_curves: dict, phase: np.ndarray) -> Figure:
 
 
 def plot_why_bite_period(sweep: dict, animals: list) -> Figure:
-    """The bite presets' period [s] over the activation time constant [s], the animals' band."""
+    """The bite presets' period [s] over the activation time constant [s], the animals' band.
+
+    Parameters
+    ----------
+    sweep : dict
+        taus_s (the time constants [s]) and, per bite preset, its periods [s].
+    animals : list
+        The animals' bite-period entries (mean, sd [s], n).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure (not attached to pyplot).
+    """
     fig = Figure(figsize=(6.5, 4), layout="constrained")
     ax = fig.subplots()
     for a in animals:
@@ -68,7 +113,21 @@ def plot_why_bite_period(sweep: dict, animals: list) -> Figure:
 
 
 def plot_why_swallow_range(limits: dict, rows: list[dict]) -> Figure:
-    """The animals' ranges of motion, the model's, and the largest a swallow can have in this model [mm]."""
+    """The animals' ranges of motion, the model's, and the largest a swallow can have in this model [mm].
+
+    Parameters
+    ----------
+    limits : dict
+        largest_swallow_range_m [m].
+    rows : list of dict
+        The range-of-motion comparisons (animal_mean, animal_sd, model [m],
+        behaviour, model_source).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure (not attached to pyplot).
+    """
     fig = Figure(figsize=(7, 3.6), layout="constrained")
     ax = fig.subplots()
     labels, k = [], 0

@@ -81,7 +81,7 @@ class Settings:
         Returns
         -------
         Settings
-            The copy; an earlier change of name is replaced.
+            The copy; an earlier change of ``name`` is replaced.
 
         Raises
         ------
@@ -206,7 +206,7 @@ def simulate_settings(settings: Settings, base: Parameters) -> xr.Dataset:
     Returns
     -------
     xarray.Dataset
-        The quasi-static run's time courses over time [s] and its summary.
+        The quasi-static run's time courses over ``time`` [s] and its summary.
     """
     return _simulate(stimulus_of(settings), parameters_of(settings, base), run_duration_of(settings))
 
@@ -325,10 +325,10 @@ def run_summary(run: xr.Dataset, params: Parameters) -> dict:
     Returns
     -------
     dict
-        peak_protraction_bml [BML], peak_time_s [s], i1i3_protracts, end (the
-        last sample's x_bml [BML], v_m_s [m/s], act_i2 [-], act_i1i3 [-]),
-        nearest_equilibrium (an entry of the equilibria report, or None) and
-        equilibrium_reached.
+        ``peak_protraction_bml`` [BML], ``peak_time_s`` [s], ``i1i3_protracts``, ``end`` (the
+        last sample's ``x_bml`` [BML], ``v_m_s`` [m/s], ``act_i2`` [-], ``act_i1i3`` [-]),
+        ``nearest_equilibrium`` (an entry of the equilibria report, or None) and
+        ``equilibrium_reached``.
     """
     from ..analysis.equilibria import equilibria_report
 
@@ -366,7 +366,7 @@ def phase_portrait(act_i2: float, act_i1i3: float, params: Parameters, n: int = 
     Returns
     -------
     dict
-        x_bml [BML] and v_m_s [m/s], each shape (n,), and report (the equilibria).
+        ``x_bml`` [BML] and ``v_m_s`` [m/s], each shape (n,), and ``report`` (the equilibria).
     """
     from ..analysis.equilibria import equilibria_report
     from ..dynamics import quasi_static_velocity
@@ -395,7 +395,7 @@ def timing_grid(params: Parameters, n_delays: int = 17, n_freqs: int = 16) -> xr
     Returns
     -------
     xarray.Dataset
-        peak_protraction_bml [BML] over (i1i3_hz [Hz], delay_s [s]), with the
+        ``peak_protraction_bml`` [BML] over (``i1i3_hz`` [Hz], ``delay_s`` [s]), with the
         protocol in its attributes.
     """
     from ..analysis.timing import BITE_SWALLOW_THRESHOLD_BML, TimingProtocol, timing_stimulus
@@ -458,7 +458,7 @@ def pulses_text(settings: Settings) -> str:
     Returns
     -------
     str
-        E.g. "i2=20@0-8;i1i3=20@3-8".
+        E.g. ``"i2=20@0-8;i1i3=20@3-8"``.
     """
     parts = []
     for name in ("i2", "i1i3"):
@@ -476,14 +476,14 @@ def command_line(settings: Settings, params_file: str | None = None, out: str = 
     settings : Settings
         The explorer's settings (pulses [Hz, s], duration [s], parameter changes [SI]).
     params_file : str, optional
-        A --params file to name.
+        A ``--params`` file to name.
     out : str
-        The --out file to name.
+        The ``--out`` file to name.
 
     Returns
     -------
     str
-        The shell command (for a synthetic recording, its synth command first).
+        The shell command (for a synthetic recording, its ``synth`` command first).
     """
     sets = [f"--set {n}={_num(v)}" for n, v in settings.overrides]
     base = [f"--params {shlex.quote(params_file)}"] if params_file else []
@@ -511,7 +511,7 @@ def parameters_file_text(settings: Settings, base: Parameters) -> str:
     Returns
     -------
     str
-        JSON {name: value} in SI units, with a final newline.
+        JSON ``{name: value}`` in SI units, with a final newline.
     """
     params = parameters_of(settings, base)
     default = Parameters.default()
@@ -532,7 +532,7 @@ def parameter_help(name: str, value: float) -> str:
     Returns
     -------
     str
-        E.g. "F_oI2 [N], allowed [0, inf), default 0.36, now 0.72; Table 1".
+        E.g. ``"F_oI2 [N], allowed [0, inf), default 0.24, now 0.48; Table 1 (eq 5); ..."``.
     """
     s = SPECS[name]
     lo = "-inf" if s.min is None else f"{s.min:g}"

@@ -56,8 +56,8 @@ def plot_bifurcation(*datasets) -> Figure:
     Parameters
     ----------
     *datasets : xarray.Dataset
-        Equilibria over an activation sweep (activation [-], level [-], kind,
-        stability, position_bml/lo_bml/hi_bml [BML]; levels in the attributes).
+        Equilibria over an activation sweep (``activation`` [-], ``level`` [-], ``kind``,
+        ``stability``, ``position_bml``/``lo_bml``/``hi_bml`` [BML]; ``levels`` in the attributes).
 
     Returns
     -------

@@ -20,8 +20,8 @@ def plot_closed_loop_runs(runs: dict, unstable_bml: float | None = None) -> Figu
     Parameters
     ----------
     runs : dict of str to xarray.Dataset
-        Closed-loop runs by title: x_bml [BML], i2_hz, i1i3_hz [Hz] and, where present,
-        grasp [-] and load_n [N] over time [s].
+        Closed-loop runs by title: ``x_bml`` [BML], ``i2_hz``, ``i1i3_hz`` [Hz] and, where present,
+        ``grasp`` [-] and ``load_n`` [N] over ``time`` [s].
     unstable_bml : float, optional
         Position of the unstable equilibrium of I1/I3 alone [BML], drawn as a line.
 
@@ -63,7 +63,7 @@ def plot_x_on_sweep(x_on, classes, periods, unstable_bml: float) -> Figure:
     x_on : array_like
         The switch position x_on of each run [BML], shape (n,).
     classes : array_like of str
-        Each run's behaviour ("swallow", "mixed" or "bite"), shape (n,).
+        Each run's behaviour (``"swallow"``, ``"mixed"`` or ``"bite"``), shape (n,).
     periods : array_like
         Each run's last cycle period [s], shape (n,).
     unstable_bml : float

@@ -34,9 +34,9 @@ def plot_continuation(report: dict) -> Figure:
     Parameters
     ----------
     report : dict
-        A continuation report: branches (x_bml [BML], value in the continued
-        parameter's unit, edge_of_equilibrium_set, attracting), folds and, if any,
-        fold_curves.
+        A continuation report: ``branches`` (``x_bml`` [BML], ``value`` in the continued
+        parameter's unit, ``edge_of_equilibrium_set``, ``attracting``), ``folds`` and, if any,
+        ``fold_curves``.
 
     Returns
     -------

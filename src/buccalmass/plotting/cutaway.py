@@ -108,8 +108,8 @@ class CutawayGeometry:
         Parameters
         ----------
         params : Parameters
-            Its sphere_radius [m], ring_volume [m^3], hinge_zero_position [m],
-            rest_position [m] and buccal_mass_length [m] are used.
+            Its ``sphere_radius`` [m], ``ring_volume`` [m^3], ``hinge_zero_position`` [m],
+            ``rest_position`` [m] and ``buccal_mass_length`` [m] are used.
 
         Returns
         -------
@@ -127,14 +127,14 @@ def run_state_at(run, t: float) -> dict[str, float]:
     Parameters
     ----------
     run : xarray.Dataset or dict
-        Time courses with time [s] and the :data:`STATE_VARIABLES` (SI units, x_bml in [BML]).
+        Time courses with ``time`` [s] and the :data:`STATE_VARIABLES` (SI units, x_bml in [BML]).
     t : float
         Time [s].
 
     Returns
     -------
     dict of str to float
-        Each state variable at t.
+        Each state variable at ``t``.
     """
     time = run["time"].values if hasattr(run["time"], "values") else run["time"]
     return {name: float(np.interp(t, time, getattr(run[name], "values", run[name]))) for name in STATE_VARIABLES}

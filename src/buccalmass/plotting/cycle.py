@@ -20,9 +20,10 @@ def plot_cycle(report: dict) -> Figure:
     Parameters
     ----------
     report : dict
-        A cycle report: orbit (t_s [s], x_bml [BML]), events, period_s [s],
-        multiplier_moduli [-], controller, behaviour and optionally prc
-        (t_s [s], z_s_per_unit: phase response [s per unit of X [m] and of load [N]]).
+        A cycle report: ``orbit`` (``t_s`` [s], ``x_bml`` [BML]), ``events``, ``period_s`` [s],
+        ``multiplier_moduli`` [-], ``controller``, ``behaviour`` and optionally ``prc``
+        (``t_s`` [s]; ``z_s_per_unit``, the iPRC per state variable, column 0 to X [s/m];
+        ``z_load_s_per_n_s``, to a load pulse [s per N s]).
 
     Returns
     -------
@@ -63,8 +64,8 @@ def plot_branch(rows: list, parameter: str, unit: str = "") -> Figure:
     Parameters
     ----------
     rows : list of dict
-        One per continuation step: value (the parameter), period_s [s], status,
-        behaviour, multipliers (pairs (re, im) [-]) and optionally change.
+        One per continuation step: ``value`` (the parameter), ``period_s`` [s], ``status``,
+        ``behaviour``, ``multipliers`` (pairs (re, im) [-]) and optionally ``change``.
     parameter : str
         The continued parameter's name (the x-axis label).
     unit : str

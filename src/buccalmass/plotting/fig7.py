@@ -28,8 +28,8 @@ def draw_equilibria(ax, report: dict, y: float = 0.0) -> None:
     ax : matplotlib.axes.Axes
         The axes to draw on (x in [BML]).
     report : dict
-        An equilibria report (equilibria: points at position_bml [BML] and zones
-        lo_bml-hi_bml [BML], each with its stability).
+        An equilibria report (``equilibria``: points at ``position_bml`` [BML] and zones
+        ``lo_bml``-``hi_bml`` [BML], each with its ``stability``).
     y : float
         Height of the marks, in the axes' y unit.
     """
@@ -50,8 +50,8 @@ def plot_fig7(data: dict) -> Figure:
     Parameters
     ----------
     data : dict
-        For "rest", "i2_max" and "i1i3_max": trajectories (x_bml [BML],
-        v_m_s [m/s]), curve_x_bml [BML], curve_v_m_s [m/s] and report.
+        For ``"rest"``, ``"i2_max"`` and ``"i1i3_max"``: ``trajectories`` (``x_bml`` [BML],
+        ``v_m_s`` [m/s]), ``curve_x_bml`` [BML], ``curve_v_m_s`` [m/s] and ``report``.
 
     Returns
     -------

@@ -17,7 +17,7 @@ def plot_sensitivity(indices: Mapping[str, Mapping[str, Mapping[str, float]]], m
     ----------
     indices : mapping
         Output -> factor -> index name -> value (:func:`buccalmass.sweeps.sensitivity.analyze`'s
-        indices).
+        ``indices``).
     method : {"sobol", "morris"}
         Which indices to draw.
     n : int

@@ -23,8 +23,8 @@ def plot_metric(metric: str, rows: list[dict], info: tuple) -> Figure:
     metric : str
         The metric's name (a key of :data:`buccalmass.validation.metrics.METRICS`).
     rows : list of dict
-        One per comparison: animal_mean, animal_sd (or None), bound (or None) and
-        model in the metric's SI unit, verdict, behaviour, model_source.
+        One per comparison: ``animal_mean``, ``animal_sd`` (or None), ``bound`` (or None) and
+        ``model`` in the metric's SI unit, ``verdict``, ``behaviour``, ``model_source``.
     info : tuple
         The metric's (SI unit, display unit, display scale [display unit per SI unit],
         description).
@@ -57,9 +57,9 @@ def plot_curve(curve, model_curves: dict, phase: np.ndarray) -> Figure:
     Parameters
     ----------
     curve : AnimalCurve
-        An animal's curve: phase [-], mean_m and sd_m [m], source, behaviour.
+        An animal's curve: ``phase`` [-], ``mean_m`` and ``sd_m`` [m], ``source``, ``behaviour``.
     model_curves : dict of str to array_like
-        The model's translation [m] over phase by source.
+        The model's translation [m] over ``phase`` by source.
     phase : numpy.ndarray
         Phase of the cycle [-], shape (n,).
 
@@ -88,9 +88,9 @@ def plot_why_bite_period(sweep: dict, animals: list) -> Figure:
     Parameters
     ----------
     sweep : dict
-        taus_s (the time constants [s]) and, per bite preset, its periods [s].
+        ``taus_s`` (the time constants [s]) and, per bite preset, its periods [s].
     animals : list
-        The animals' bite-period entries (mean, sd [s], n).
+        The animals' bite-period entries (``mean``, ``sd`` [s], ``n``).
 
     Returns
     -------
@@ -118,10 +118,10 @@ def plot_why_swallow_range(limits: dict, rows: list[dict]) -> Figure:
     Parameters
     ----------
     limits : dict
-        largest_swallow_range_m [m].
+        ``largest_swallow_range_m`` [m].
     rows : list of dict
-        The range-of-motion comparisons (animal_mean, animal_sd, model [m],
-        behaviour, model_source).
+        The range-of-motion comparisons (``animal_mean``, ``animal_sd``, ``model`` [m],
+        ``behaviour``, ``model_source``).
 
     Returns
     -------

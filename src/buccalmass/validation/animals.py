@@ -124,7 +124,13 @@ def _from_toml(text: str, where: str) -> list[AnimalValue]:
 
 
 def builtin_animal_data() -> list[AnimalValue]:
-    """The shipped measurements (``buccalmass/data/animal_data.toml``), in SI units."""
+    """The shipped measurements (``buccalmass/data/animal_data.toml``), in SI units.
+
+    Returns
+    -------
+    list of AnimalValue
+        One per metric, behaviour and source, mean and SD in the metric's SI unit.
+    """
     text = resources.files("buccalmass").joinpath("data/animal_data.toml").read_text(encoding="utf-8")
     return _from_toml(text, "animal_data.toml")
 
@@ -151,7 +157,24 @@ def _curve(rows: list[dict], path: Path) -> AnimalCurve:
 
 
 def load_data(path: str | Path) -> list[AnimalValue] | AnimalCurve:
-    """A user's ``--data`` file (module docstring): a list of values, or a curve."""
+    """A user's ``--data`` file (module docstring): a list of values, or a curve.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        A ``.toml`` or ``.csv`` table (metric, behaviour, mean, sd, n, unit) or a ``.csv``
+        curve (phase, mean_mm, sd_mm, behaviour).
+
+    Returns
+    -------
+    list of AnimalValue or AnimalCurve
+        The table's values (SI units), or the curve (converted to [m], shifted to 0 at phase 0).
+
+    Raises
+    ------
+    InputError
+        For a missing, unreadable or malformed file, or columns that are neither form.
+    """
     path = Path(path)
     where = f"--data {path}"
     if not path.is_file():

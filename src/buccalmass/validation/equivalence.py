@@ -34,7 +34,27 @@ ALPHA, POWER = 0.05, 0.8
 
 
 def equivalence_d(n: int, power: float = POWER, alpha: float = ALPHA) -> float:
-    """Equivalence bound over the animals' SD [-] for ``power`` at ``n`` animals (module docstring)."""
+    """Equivalence bound over the animals' SD [-] for ``power`` at ``n`` animals (module docstring).
+
+    Parameters
+    ----------
+    n : int
+        Number of animals, >= 2.
+    power : float
+        Power of the test when the true difference is 0 [-].
+    alpha : float
+        Level of each one-sided test [-].
+
+    Returns
+    -------
+    float
+        (t_{1-alpha, n-1} + t_{(1+power)/2, n-1}) / sqrt(n) [-].
+
+    Raises
+    ------
+    ValueError
+        For ``n`` < 2.
+    """
     if n < 2:
         raise ValueError(f"n = {n}: a t test needs at least 2 animals")
     df = n - 1
@@ -52,6 +72,13 @@ class Tost:
     equivalent: bool
 
     def as_dict(self) -> dict:
+        """The result as a plain dict (for JSON).
+
+        Returns
+        -------
+        dict
+            ``bound``, ``t_lower``, ``t_upper``, ``p`` and ``equivalent``.
+        """
         return asdict(self)
 
 
@@ -60,6 +87,28 @@ def tost(mean: float, sd: float, n: int, model: float, bound: float | None = Non
     """TOST of the animals' ``mean`` ± ``sd`` (``n`` animals) against the model's value ``model``.
 
     ``bound`` [unit of the data] defaults to :func:`equivalence_d` x ``sd``.
+
+    Parameters
+    ----------
+    mean : float
+        The animals' mean [unit of the data].
+    sd : float
+        Their standard deviation [unit of the data].
+    n : int
+        Number of animals, >= 2.
+    model : float
+        The model's value [unit of the data].
+    bound : float, optional
+        Equivalence bound [unit of the data]; :func:`equivalence_d` times ``sd`` when None.
+    alpha : float
+        Level of each one-sided test [-].
+    power : float
+        Power the default bound is set for [-].
+
+    Returns
+    -------
+    Tost
+        The bound, both t statistics, p = the larger one-sided p, and ``equivalent`` (p < alpha).
     """
     if bound is None:
         bound = equivalence_d(n, power, alpha) * sd

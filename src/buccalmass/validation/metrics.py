@@ -32,6 +32,18 @@ def cycle_onsets(t: np.ndarray, drive: np.ndarray) -> np.ndarray:
 
     >>> cycle_onsets(np.arange(6.0), np.array([1, 0, 0, 2, 0, 3]))
     array([0., 3., 5.])
+
+    Parameters
+    ----------
+    t : numpy.ndarray
+        Sample times [s], shape (n,).
+    drive : numpy.ndarray
+        The protractor's drive, shape (n,) (NaN counts as off).
+
+    Returns
+    -------
+    numpy.ndarray
+        Onset times [s], increasing.
     """
     on = np.nan_to_num(np.asarray(drive, dtype=float)) > 0.0
     idx = list(np.flatnonzero(on[1:] & ~on[:-1]) + 1)
@@ -41,7 +53,18 @@ def cycle_onsets(t: np.ndarray, drive: np.ndarray) -> np.ndarray:
 
 
 def cycle_period(onsets: np.ndarray) -> float:
-    """Period of the last complete cycle [s]: the difference of the last two onsets; NaN with fewer than two."""
+    """Period of the last complete cycle [s]: the difference of the last two onsets; NaN with fewer than two.
+
+    Parameters
+    ----------
+    onsets : numpy.ndarray
+        Cycle onsets [s], increasing (:func:`cycle_onsets`).
+
+    Returns
+    -------
+    float
+        The period [s], or NaN.
+    """
     onsets = np.asarray(onsets, dtype=float)
     return float(onsets[-1] - onsets[-2]) if onsets.size >= 2 else math.nan
 
@@ -53,7 +76,22 @@ def _cycle(t, start, end):
 
 def protraction_fraction(t: np.ndarray, drive: np.ndarray, start: float, end: float) -> float:
     """Fraction [-] of the cycle [``start``, ``end``] [s] during which ``drive`` > 0 (time-weighted,
-    each sample holding until the next, as a piecewise-constant drive does)."""
+    each sample holding until the next, as a piecewise-constant drive does).
+
+    Parameters
+    ----------
+    t : numpy.ndarray
+        Sample times [s], shape (n,).
+    drive : numpy.ndarray
+        The protractor's drive, shape (n,).
+    start, end : float
+        The cycle [s].
+
+    Returns
+    -------
+    float
+        The fraction [-], in [0, 1].
+    """
     t = np.asarray(t, dtype=float)
     on = np.nan_to_num(np.asarray(drive, dtype=float)) > 0.0
     dt = np.diff(t)
@@ -62,18 +100,63 @@ def protraction_fraction(t: np.ndarray, drive: np.ndarray, start: float, end: fl
 
 
 def range_of_motion(t: np.ndarray, x: np.ndarray, start: float, end: float) -> float:
-    """Most anterior minus most posterior position over the cycle [unit of ``x``]."""
+    """Most anterior minus most posterior position over the cycle [unit of ``x``].
+
+    Parameters
+    ----------
+    t : numpy.ndarray
+        Sample times [s], shape (n,).
+    x : numpy.ndarray
+        Position, shape (n,) ([m] or [BML]).
+    start, end : float
+        The cycle [s].
+
+    Returns
+    -------
+    float
+        max - min of ``x`` over the cycle [unit of ``x``].
+    """
     xs = np.asarray(x, dtype=float)[_cycle(t, start, end)]
     return float(xs.max() - xs.min())
 
 
 def peak_protraction(t: np.ndarray, x: np.ndarray, start: float, end: float) -> float:
-    """Largest ``x`` over the cycle [unit of ``x``; BML when ``x`` is the displacement from rest in BML]."""
+    """Largest ``x`` over the cycle [unit of ``x``; BML when ``x`` is the displacement from rest in BML].
+
+    Parameters
+    ----------
+    t : numpy.ndarray
+        Sample times [s], shape (n,).
+    x : numpy.ndarray
+        Position, shape (n,).
+    start, end : float
+        The cycle [s].
+
+    Returns
+    -------
+    float
+        The largest ``x`` [unit of ``x``].
+    """
     return float(np.asarray(x, dtype=float)[_cycle(t, start, end)].max())
 
 
 def peak_phase(t: np.ndarray, x: np.ndarray, start: float, end: float) -> float:
-    """(time of the largest ``x`` − ``start``) / (``end`` − ``start``) [-]: where in the cycle the peak comes."""
+    """(time of the largest ``x`` − ``start``) / (``end`` − ``start``) [-]: where in the cycle the peak comes.
+
+    Parameters
+    ----------
+    t : numpy.ndarray
+        Sample times [s], shape (n,).
+    x : numpy.ndarray
+        Position, shape (n,).
+    start, end : float
+        The cycle [s].
+
+    Returns
+    -------
+    float
+        The peak's phase [-], in [0, 1].
+    """
     t = np.asarray(t, dtype=float)
     sel = _cycle(t, start, end)
     k = int(np.argmax(np.asarray(x, dtype=float)[sel]))
@@ -81,14 +164,44 @@ def peak_phase(t: np.ndarray, x: np.ndarray, start: float, end: float) -> float:
 
 
 def loaded_lengthening(loaded_period_s: float, unloaded_period_s: float) -> float:
-    """Relative lengthening of a cycle by a load [-]: loaded / unloaded period − 1."""
+    """Relative lengthening of a cycle by a load [-]: loaded / unloaded period − 1.
+
+    Parameters
+    ----------
+    loaded_period_s : float
+        Period with the load [s].
+    unloaded_period_s : float
+        Period without it [s].
+
+    Returns
+    -------
+    float
+        loaded / unloaded - 1 [-].
+    """
     return float(loaded_period_s / unloaded_period_s - 1.0)
 
 
 def normalised_cycle(t: np.ndarray, x: np.ndarray, start: float, end: float, phase: np.ndarray) -> np.ndarray:
     """``x`` over the cycle at ``phase`` [-] (0 at ``start``, 1 at ``end``; linear interpolation),
     relative to its value at phase 0 [unit of ``x``]: the normalisation applied to every translation
-    curve compared (a user's curve is shifted the same way, :func:`buccalmass.validation.animals.load_data`)."""
+    curve compared (a user's curve is shifted the same way, :func:`buccalmass.validation.animals.load_data`).
+
+    Parameters
+    ----------
+    t : numpy.ndarray
+        Sample times [s], shape (n,).
+    x : numpy.ndarray
+        Position, shape (n,).
+    start, end : float
+        The cycle [s].
+    phase : numpy.ndarray
+        Phases to sample [-], shape (m,).
+
+    Returns
+    -------
+    numpy.ndarray
+        Shape (m,), 0 at phase 0 [unit of ``x``].
+    """
     t = np.asarray(t, dtype=float)
     sel = _cycle(t, start, end)
     tc, xc = t[sel], np.asarray(x, dtype=float)[sel]

@@ -36,7 +36,24 @@ PHASE = np.linspace(0.0, 1.0, 201)
 
 def closed_loop_run(preset: str, params: Parameters | list[Parameters] | None = None, load: str | None = None,
                     duration: float = DURATION_S) -> xr.Dataset:
-    """One closed-loop run (or a batch over ``params``) of a built-in preset from rest."""
+    """One closed-loop run (or a batch over ``params``) of a built-in preset from rest.
+
+    Parameters
+    ----------
+    preset : str
+        A built-in controller preset (e.g. ``"reduced-bite"``).
+    params : Parameters or list of Parameters, optional
+        One set, a batch, or None for the defaults.
+    load : str, optional
+        A built-in load preset; none when None.
+    duration : float
+        Run length [s].
+
+    Returns
+    -------
+    xarray.Dataset
+        The closed-loop run (``member`` dimension for a batch).
+    """
     from ..control import simulate_closed_loop
 
     return simulate_closed_loop(preset, params, duration, load=load, on_failure="raise")
@@ -44,7 +61,22 @@ def closed_loop_run(preset: str, params: Parameters | list[Parameters] | None = 
 
 def cycle_metrics(run: xr.Dataset, params: Parameters | None = None) -> dict:
     """The metrics of the last complete cycle of one closed-loop run (SI units; peak in BML), its
-    normalised translation curve (``curve_m`` over :data:`PHASE`), ``cycles`` and ``status``."""
+    normalised translation curve (``curve_m`` over :data:`PHASE`), ``cycles`` and ``status``.
+
+    Parameters
+    ----------
+    run : xarray.Dataset
+        One closed-loop run (``time`` [s], ``x_bml`` [BML], ``i2_hz`` [Hz], ``status``).
+    params : Parameters, optional
+        Its parameters (for the BML in metres); the defaults when None.
+
+    Returns
+    -------
+    dict
+        ``cycles``, ``status``, ``cycle_period`` [s], ``protraction_fraction`` [-],
+        ``range_of_motion`` [m], ``peak_protraction`` [BML], ``peak_phase`` [-] (NaN with fewer
+        than two onsets) and ``curve_m`` [m], shape (len(PHASE),).
+    """
     params = params or Parameters.default()
     t, x_bml, drive = run["time"].values, run["x_bml"].values, run["i2_hz"].values
     onsets = m.cycle_onsets(t, drive)
@@ -64,13 +96,33 @@ def cycle_metrics(run: xr.Dataset, params: Parameters | None = None) -> dict:
 
 
 def closed_loop_periods(preset: str, params: Parameters | None = None, duration: float = DURATION_S) -> dict:
-    """``period_s`` [s] and ``cycles`` of a preset's last complete cycle (the reproduction's bite duration)."""
+    """``period_s`` [s] and ``cycles`` of a preset's last complete cycle (the reproduction's bite duration).
+
+    Parameters
+    ----------
+    preset : str
+        A built-in controller preset.
+    params : Parameters, optional
+        The parameters; the defaults when None.
+    duration : float
+        Run length [s].
+
+    Returns
+    -------
+    dict
+        ``period_s`` [s] (NaN with fewer than two cycles) and ``cycles``.
+    """
     c = cycle_metrics(closed_loop_run(preset, params, duration=duration), params)
     return {"period_s": c["cycle_period"], "cycles": c["cycles"]}
 
 
 def model_values(params: Parameters | None = None) -> dict:
     """Every built-in behaviour's metrics.
+
+    Parameters
+    ----------
+    params : Parameters, optional
+        The parameters; the defaults when None.
 
     Returns
     -------
@@ -116,7 +168,20 @@ def model_values(params: Parameters | None = None) -> dict:
 
 def tau_sweep(params: Parameters | None = None, taus_s=(0.5, 1.0, 1.5, 2.0, 2.45)) -> dict:
     """The bite presets' period [s] against the activation time constant tau [s] (Table 1: 2.45 s,
-    shared by I2 and I1/I3), everything else unchanged: ``{preset: [period per tau]}``, ``taus_s``."""
+    shared by I2 and I1/I3), everything else unchanged: ``{preset: [period per tau]}``, ``taus_s``.
+
+    Parameters
+    ----------
+    params : Parameters, optional
+        The parameters; the defaults when None.
+    taus_s : sequence of float
+        Activation time constants [s].
+
+    Returns
+    -------
+    dict
+        ``taus_s`` and, per bite preset, the periods [s], one per tau.
+    """
     params = params or Parameters.default()
     batch = [params.replace(activation_time_constant=tau) for tau in taus_s]
     out = {"taus_s": list(taus_s)}

@@ -64,7 +64,18 @@ def _is_miss(row: dict) -> bool:
 
 
 def cite(source: str) -> str:
-    """First author and year of a source ("Cullins, Gill, ... (2015) J Neurophysiol ..." -> "Cullins 2015")."""
+    """First author and year of a source ("Cullins, Gill, ... (2015) J Neurophysiol ..." -> "Cullins 2015").
+
+    Parameters
+    ----------
+    source : str
+        A reference as written in the data file.
+
+    Returns
+    -------
+    str
+        ``"Author year"``, or ``source`` unchanged when no year in parentheses is found.
+    """
     m = re.match(r"^\s*([^\s,]+).*?\((\d{4})\)", source)
     return f"{m.group(1)} {m.group(2)}" if m else source
 
@@ -91,14 +102,44 @@ def _row(animal: AnimalValue, model: dict) -> dict:
 
 
 def compare(animals: list[AnimalValue], values: list[dict]) -> list[dict]:
-    """Every (animal value, model value) pair of the same metric and behaviour, as rows (module docstring)."""
+    """Every (animal value, model value) pair of the same metric and behaviour, as rows (module docstring).
+
+    Parameters
+    ----------
+    animals : list of AnimalValue
+        The animals' values (SI units).
+    values : list of dict
+        The model's values (:func:`buccalmass.validation.model.model_values`'s ``values``).
+
+    Returns
+    -------
+    list of dict
+        One row per pair: the animals' mean, SD, N and source, the model's value and source (SI
+        units; peak in BML), the TOST bound and p, and the verdict.
+    """
     return [_row(a, v) for a in animals for v in values if v["metric"] == a.metric and v["behaviour"] == a.behaviour]
 
 
 def compare_curve(curve: AnimalCurve, model_curves: dict, phase: np.ndarray) -> list[dict]:
     """A user's translation curve against each model curve of its behaviour (both 0 at phase 0):
     RMS difference [m] and the fraction of the cycle [-] where the model lies within the curve's
-    mean ± SD (no N, so no equivalence test)."""
+    mean ± SD (no N, so no equivalence test).
+
+    Parameters
+    ----------
+    curve : AnimalCurve
+        The user's curve (``phase`` [-], ``mean_m``, ``sd_m`` [m]).
+    model_curves : dict
+        ``{behaviour: {preset: curve [m] over phase}}``.
+    phase : numpy.ndarray
+        The phases of the model curves [-], shape (n,).
+
+    Returns
+    -------
+    list of dict
+        One row per model curve: ``rms_m`` [m], ``fraction_within_sd`` [-], the sources and a
+        verdict.
+    """
     rows = []
     for source, model_m in model_curves.get(curve.behaviour, {}).items():
         mean = np.interp(phase, curve.phase, curve.mean_m)
@@ -120,6 +161,17 @@ def why(params: Parameters) -> dict:
     * ``swallow_range``: with I1/I3 maximal (8 s at 20 Hz) and I2 off, the retracted stable and the
       unstable equilibrium [BML from rest]; a swallow (I1/I3 acting behind the unstable point)
       moves the sphere at most between them: ``largest_swallow_range_m`` [m].
+
+    Parameters
+    ----------
+    params : Parameters
+        The parameters.
+
+    Returns
+    -------
+    dict
+        ``bite_period_vs_tau`` and ``swallow_range`` (the two equilibria [BML],
+        ``largest_swallow_range_m`` [m], ``bml_m`` [m]).
     """
     from ..analysis.equilibria import find_equilibria, maximal_activations
     from .model import tau_sweep
@@ -141,7 +193,18 @@ def _fmt(metric: str, value) -> str:
 
 
 def markdown(result: dict) -> str:
-    """validation.md: the table, the curves, why each miss is a miss."""
+    """validation.md: the table, the curves, why each miss is a miss.
+
+    Parameters
+    ----------
+    result : dict
+        :func:`run_validation`'s result.
+
+    Returns
+    -------
+    str
+        The Markdown text, ending in a newline.
+    """
     c = result["counts"]
     lines = ["# buccalmass: the model against the animals", "",
              f"**{c['equivalent']} equivalent, {c['not_equivalent']} not equivalent, {c['not_tested']} not tested "
@@ -196,7 +259,25 @@ def _counts(rows: list[dict]) -> dict:
 
 def run_validation(out_dir: str | Path, params: Parameters | None = None, data_files=(), provenance: dict | None = None) -> dict:
     """Compute every comparison and write ``validation.json``, ``validation.md`` and the figures
-    into ``out_dir`` (atomically: a failed run leaves it as it was); return the result."""
+    into ``out_dir`` (atomically: a failed run leaves it as it was); return the result.
+
+    Parameters
+    ----------
+    out_dir : str or pathlib.Path
+        The output folder.
+    params : Parameters, optional
+        The parameters; the defaults when None.
+    data_files : sequence of str or pathlib.Path
+        Users' ``--data`` files (:func:`buccalmass.validation.animals.load_data`).
+    provenance : dict, optional
+        Provenance record, written into ``validation.json``.
+
+    Returns
+    -------
+    dict
+        ``rows``, ``curves``, ``counts``, ``why``, ``power``, ``alpha``, ``data_files``,
+        ``equivalence_d``, ``model_runs``, ``figures`` and, if given, ``provenance``.
+    """
     from ..io import atomic_directory, atomic_path, atomic_write_text
     from ..plotting.validation import plot_curve, plot_metric, plot_why_bite_period, plot_why_swallow_range
     from ..reproduce import _jsonable

@@ -45,6 +45,18 @@ def activation_overestimate(params: Parameters | None = None, in_vivo_s: tuple[f
 
     Act_I2(8 s) / Act_I2(t) − 1 for t = 6 s and t = 5 s (eq 6 from rest, 20 Hz): returned as
     (against 6 s, against 5 s), the smaller first.
+
+    Parameters
+    ----------
+    params : Parameters, optional
+        The parameters; the defaults when None.
+    in_vivo_s : tuple of float
+        The in vivo stimulation times (shorter, longer) [s].
+
+    Returns
+    -------
+    against_longer, against_shorter : float
+        Act_I2(8 s)/Act_I2(t) - 1 [-] for the longer and the shorter time.
     """
     p = (params or Parameters.default()).record
     act8 = activation_after(MAXIMAL_STIMULATION_HZ, MAXIMAL_STIMULATION_S, p, "i2")
@@ -96,7 +108,20 @@ def jaw_closing_ratio(params: Parameters | None = None, upto_bml: float | None =
 def i2_i1i3_static_limit(params: Parameters | None = None, resolution: int = 2001) -> float:
     """Fig 4f: largest displacement from rest [BML] that I2 and I1/I3 together (both after 8 s at
     20 Hz) hold against the steady hinge force, I1/I3 acting only anterior of its transition
-    (where its mechanical advantage is positive; "I1/I3 added after 0.25 BML")."""
+    (where its mechanical advantage is positive; "I1/I3 added after 0.25 BML").
+
+    Parameters
+    ----------
+    params : Parameters, optional
+        The parameters; the defaults when None.
+    resolution : int
+        Number of displacements from 0 to 1 BML searched.
+
+    Returns
+    -------
+    float
+        The limit [BML]; NaN if the forces hold beyond 1 BML.
+    """
     ds = static_curves(params, np.linspace(0.0, 1.0, resolution))
     x = ds.x_bml.values
     i1i3 = np.clip(ds.i1i3_max_force_n.values, 0.0, None)  # zero where I1/I3 would retract: it is not yet added
@@ -170,6 +195,15 @@ def _rises(x: np.ndarray, y: np.ndarray) -> list[tuple[float, float]]:
 
 def fig4_shapes(params: Parameters | None = None, upto_bml: float = 0.7, resolution: int = 1401) -> dict:
     """The shapes of Fig 4a-c from rest to ``upto_bml`` [BML] (the figure's range).
+
+    Parameters
+    ----------
+    params : Parameters, optional
+        The parameters; the defaults when None.
+    upto_bml : float
+        End of the range [BML].
+    resolution : int
+        Number of displacements in the range.
 
     Returns
     -------

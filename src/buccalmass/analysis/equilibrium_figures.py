@@ -21,13 +21,35 @@ FIG7_STARTS_BML = (-0.2, -0.1, 0.05, 0.15, 0.22, 0.24, 0.27, 0.3, 0.4, 0.5, 0.6,
 
 
 def fig7_cases(params=None) -> dict:
-    """The three activations of Fig 7: {name: (Act_I2, Act_I1I3)}."""
+    """The three activations of Fig 7: {name: (Act_I2, Act_I1I3)}.
+
+    Parameters
+    ----------
+    params : Parameters or numpy.record, optional
+        The parameters; the defaults when None.
+
+    Returns
+    -------
+    dict of str to (float, float)
+        ``"rest"``, ``"i2_max"`` and ``"i1i3_max"`` -> (Act_I2, Act_I1I3) [-].
+    """
     a2, a13 = maximal_activations(params)
     return {"rest": (0.0, 0.0), "i2_max": (a2, 0.0), "i1i3_max": (0.0, a13)}
 
 
 def fig7(params=None, *, starts_bml=FIG7_STARTS_BML, duration: float = 6.0, curve_points: int = 601) -> dict:
     """Data of the Fig 7 phase portraits.
+
+    Parameters
+    ----------
+    params : Parameters or numpy.record, optional
+        The parameters; the defaults when None.
+    starts_bml : sequence of float
+        Starting displacements of the trajectories [BML].
+    duration : float
+        Length of each trajectory [s].
+    curve_points : int
+        Points of the phase curve from -0.2 to 0.9 BML.
 
     Returns
     -------
@@ -72,6 +94,13 @@ def fig7_summary(params=None, data: dict | None = None) -> dict:
 
     ``data`` (from :func:`fig7`) is reused when given.
 
+    Parameters
+    ----------
+    params : Parameters or numpy.record, optional
+        The parameters; the defaults when None.
+    data : dict, optional
+        :func:`fig7`'s result, reused when given.
+
     Returns
     -------
     dict
@@ -107,10 +136,16 @@ def bifurcation(params=None, *, sweep: str = "i2", levels=(0.0, 0.25, 0.5, 0.8),
 
     Parameters
     ----------
+    params : Parameters or numpy.record, optional
+        The parameters; the defaults when None.
     sweep : {"i2", "i1i3"}
         The activation swept; ``levels`` are the other muscle's activations [-].
+    levels : sequence of float
+        The other muscle's activations [-], each in [0, 1].
     n : int
         Swept values.
+    resolution : int
+        Number of positions searched for equilibria at each value.
 
     Returns
     -------

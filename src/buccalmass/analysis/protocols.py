@@ -50,7 +50,18 @@ AFTER_STIMULATION_S = 1.0
 
 def transition_bml(params: Parameters) -> float:
     """Displacement from rest where I1/I3's mechanical advantage X/Y changes sign [BML]
-    (Fig 4e, "Trans."): where the sphere's centre crosses the ring plane."""
+    (Fig 4e, "Trans."): where the sphere's centre crosses the ring plane.
+
+    Parameters
+    ----------
+    params : Parameters
+        The parameters.
+
+    Returns
+    -------
+    float
+        -X_rest / BML [BML].
+    """
     return -params["rest_position"] / params["buccal_mass_length"]
 
 
@@ -68,7 +79,20 @@ def _i2_only(params: Parameters, form: str) -> xr.Dataset:
 
 
 def onset_time(run: xr.Dataset, x_bml: float) -> float:
-    """First time [s] a run reaches displacement ``x_bml`` [BML] (linear interpolation); NaN if never."""
+    """First time [s] a run reaches displacement ``x_bml`` [BML] (linear interpolation); NaN if never.
+
+    Parameters
+    ----------
+    run : xarray.Dataset
+        A run with ``x_bml`` [BML] over ``time`` [s].
+    x_bml : float
+        The displacement [BML].
+
+    Returns
+    -------
+    float
+        The time [s], or NaN.
+    """
     x = run["x_bml"].values
     t = run["time"].values
     idx = np.flatnonzero((x[:-1] < x_bml) & (x[1:] >= x_bml))
@@ -90,7 +114,21 @@ class DynamicChecks:
 
 
 def dynamic_checks(params: Parameters | None = None, form: str = "full") -> DynamicChecks:
-    """Run the four protocols of the module docstring in ``form`` ("full" or "quasi-static")."""
+    """Run the four protocols of the module docstring in ``form`` ("full" or "quasi-static").
+
+    Parameters
+    ----------
+    params : Parameters, optional
+        The parameters; the defaults when None.
+    form : {"full", "quasi-static"}
+        The model's form.
+
+    Returns
+    -------
+    DynamicChecks
+        The four runs and the I1/I3 onset of the co-contraction [s] (the I2-only run's time at
+        the transition; 8 s when it never gets there).
+    """
     params = params or Parameters.default()
     i2_only = _i2_only(params, form)
     onset = onset_time(i2_only, transition_bml(params))
@@ -146,6 +184,16 @@ def i1i3_activation_properties(params: Parameters | None = None) -> dict[str, fl
       1/e of its value once stimulation stops [s]; ``i2_relaxation_time_s`` the same
       for an unstimulated I2 after the same stimulation (paper: I1/I3 relaxes "as
       quickly as an unstimulated I2").
+
+    Parameters
+    ----------
+    params : Parameters, optional
+        The parameters; the defaults when None.
+
+    Returns
+    -------
+    dict of str to float
+        The entries above, and ``act_after_8s_20hz`` (I1/I3's Act after 8 s at 20 Hz) [-].
     """
     params = params or Parameters.default()
     p = params.record

@@ -66,6 +66,29 @@ def activation_after(freq: float, duration: float, p: np.record, muscle: str = "
     the lower bound of a (eq 6b: -a_0 for I2; ``i1i3_activation_floor`` for I1/I3,
     docs/model.md); from the resting state, that bound, unless ``start_state``
     [-] is given.
+
+    Parameters
+    ----------
+    freq : float
+        Stimulation frequency [Hz].
+    duration : float
+        Stimulation time [s].
+    p : numpy.record
+        Parameter record (:attr:`buccalmass.params.Parameters.record`, SI units).
+    muscle : {"i2", "i1i3"}
+        Which muscle (its B and threshold).
+    start_state : float, optional
+        Activation state a at the start [-]; the muscle's lower bound when None.
+
+    Returns
+    -------
+    float
+        Act [-], in [0, 1].
+
+    Raises
+    ------
+    ValueError
+        For another ``muscle``.
     """
     if muscle not in ("i2", "i1i3"):
         raise ValueError(f"muscle must be 'i2' or 'i1i3', got {muscle!r}")
@@ -100,10 +123,20 @@ def hinge_ramp_force(x_m: np.ndarray, speed: float, params: Parameters | None = 
         Sphere positions X, increasing [m].
     speed : float
         Ramp velocity, >= 0 [m/s].
+    params : Parameters, optional
+        The parameters; the defaults when None.
+    substeps : int
+        Sub-steps of the Maxwell force's integration between neighbouring points.
 
     Returns
     -------
-    array of float [N]
+    numpy.ndarray
+        The resistance [N], shape of ``x_m``.
+
+    Raises
+    ------
+    ValueError
+        When ``x_m`` is not strictly increasing.
     """
     params = params or Parameters.default()
     x_m = np.asarray(x_m, dtype=float)
@@ -256,7 +289,18 @@ NEUROMODULATION_FACTOR = 3.0
 
 
 def fo_x3_parameters(params: Parameters) -> Parameters:
-    """Fig 5 A: I2's maximal force F_oI2 tripled."""
+    """Fig 5 A: I2's maximal force F_oI2 tripled.
+
+    Parameters
+    ----------
+    params : Parameters
+        The parameters.
+
+    Returns
+    -------
+    Parameters
+        ``params`` with ``i2_max_force`` [N] times :data:`NEUROMODULATION_FACTOR`.
+    """
     return params.replace(i2_max_force=NEUROMODULATION_FACTOR * params["i2_max_force"])
 
 
@@ -265,6 +309,17 @@ def fast_activation_parameters(params: Parameters) -> Parameters:
 
     Note: this speeds up I1/I3 too, since both muscles share tau (Table 1); only
     I2 is stimulated in the Fig 5 protocol.
+
+    Parameters
+    ----------
+    params : Parameters
+        The parameters.
+
+    Returns
+    -------
+    Parameters
+        ``params`` with ``activation_time_constant`` [s] divided by
+        :data:`NEUROMODULATION_FACTOR`.
     """
     return params.replace(activation_time_constant=params["activation_time_constant"] / NEUROMODULATION_FACTOR)
 
@@ -273,6 +328,20 @@ def crossing(x: np.ndarray, force: np.ndarray, resistance: np.ndarray) -> float:
     """First ``x`` past which ``force`` falls below ``resistance`` (linear interpolation).
 
     Returns NaN if it never does.
+
+    Parameters
+    ----------
+    x : numpy.ndarray
+        Positions, increasing, shape (n,) (any unit; BML here).
+    force : numpy.ndarray
+        The holding force [N], shape (n,).
+    resistance : numpy.ndarray
+        The resistance [N], shape (n,).
+
+    Returns
+    -------
+    float
+        The crossing [unit of ``x``], or NaN.
     """
     diff = np.asarray(force) - np.asarray(resistance)
     idx = np.flatnonzero((diff[:-1] > 0) & (diff[1:] <= 0))
@@ -287,6 +356,20 @@ def i2_static_limit(params: Parameters | None = None, force_scale: float = 1.0, 
     steady hinge force after 8 s at 20 Hz (Fig 4c crossing).
 
     ``force_scale`` multiplies I2's force (3 for Fig 5 A).
+
+    Parameters
+    ----------
+    params : Parameters, optional
+        The parameters; the defaults when None.
+    force_scale : float
+        Multiplier of I2's force [-].
+    resolution : int
+        Number of displacements from 0 to 1 BML searched.
+
+    Returns
+    -------
+    float
+        The limit [BML]; NaN if I2 holds beyond 1 BML.
     """
     ds = static_curves(params, np.linspace(0.0, 1.0, resolution))
     return crossing(ds.x_bml.values, force_scale * ds.i2_max_force_n.values, ds.hinge_force_n.sel(hinge_speed_m_s=0.0).values)

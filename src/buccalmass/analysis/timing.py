@@ -91,6 +91,14 @@ class TimingProtocol:
         return max(self.i2_duration_s, self.delay_range_s[1] + self.i1i3_burst_s)
 
     def describe(self) -> str:
+        """The protocol in one line (stored with the map).
+
+        Returns
+        -------
+        str
+            The I2 pulse [Hz, s], the I1/I3 burst [s], the ranges of delay [s] and frequency [Hz]
+            and the run length [s].
+        """
         return (f"I2 {self.i2_hz:g} Hz from 0 to {self.i2_duration_s:g} s; I1/I3 at f for {self.i1i3_burst_s:g} s "
                 f"from delay d; d {self.delay_range_s[0]:g}-{self.delay_range_s[1]:g} s, "
                 f"f {self.frequency_range_hz[0]:g}-{self.frequency_range_hz[1]:g} Hz; runs of {self.duration_s:g} s "
@@ -98,7 +106,22 @@ class TimingProtocol:
 
 
 def timing_stimulus(delay_s: float, i1i3_hz: float, protocol: TimingProtocol = TimingProtocol()) -> Stimulus:
-    """The stimulus of one cell of the map."""
+    """The stimulus of one cell of the map.
+
+    Parameters
+    ----------
+    delay_s : float
+        I1/I3 onset delay [s].
+    i1i3_hz : float
+        I1/I3 frequency [Hz]; no I1/I3 pulse when <= 0.
+    protocol : TimingProtocol
+        The protocol.
+
+    Returns
+    -------
+    Stimulus
+        I2 from 0 for the protocol's I2 duration, I1/I3 from ``delay_s`` for its burst.
+    """
     i1i3 = [(float(i1i3_hz), float(delay_s), float(delay_s) + protocol.i1i3_burst_s)] if i1i3_hz > 0 else []
     return square_pulses(i2=[(protocol.i2_hz, 0.0, protocol.i2_duration_s)], i1i3=i1i3)
 
@@ -126,6 +149,20 @@ def i1i3_activation_delay(i1i3_hz: float, params=None, *, horizon_s: float = 4.0
     """Time after onset at which I1/I3's Act first exceeds 0 at ``i1i3_hz`` [s].
 
     Eq 6b from rest; NaN if it stays 0 for ``horizon_s`` (below the threshold).
+
+    Parameters
+    ----------
+    i1i3_hz : float
+        I1/I3 frequency [Hz].
+    params : Parameters or numpy.record, optional
+        The parameters; the defaults when None.
+    horizon_s : float
+        Longest delay searched [s].
+
+    Returns
+    -------
+    float
+        The delay [s] (bisection, 60 halvings), or NaN.
     """
     p = (params or Parameters.default()).record if isinstance(params, (Parameters, type(None))) else params
     if activation_after(i1i3_hz, horizon_s, p, "i1i3") <= 0.0:
@@ -172,6 +209,17 @@ def _basin_table(p, n: int = 41):
 
 def predicted_bite(delays_s, freqs_hz, params=None, protocol: TimingProtocol = TimingProtocol()) -> xr.Dataset:
     """The basin-boundary prediction of the map (module docstring).
+
+    Parameters
+    ----------
+    delays_s : array_like
+        I1/I3 onset delays [s], shape (n_delays,).
+    freqs_hz : array_like
+        I1/I3 frequencies [Hz], shape (n_freqs,).
+    params : Parameters, optional
+        The parameters; the defaults when None.
+    protocol : TimingProtocol
+        The protocol.
 
     Returns
     -------
@@ -329,6 +377,20 @@ def boundary_agreement(ds: xr.Dataset, prediction: str = "predicted_bite_sized")
     A boundary delay is the midpoint between neighbouring delays where the class
     changes; boundaries are paired in order, and a frequency with a different
     number of boundaries counts as the whole delay span.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        The map: ``bite_sized`` and ``prediction`` over (``i1i3_hz``, ``delay_s`` [s]).
+    prediction : str
+        The predicted class's variable.
+
+    Returns
+    -------
+    agreement : float
+        Fraction of cells that agree [-].
+    worst : float
+        Largest difference of the boundary delays [s].
     """
     sim = ds["bite_sized"].values
     pre = ds[prediction].values
@@ -355,6 +417,17 @@ def boundary_bracketed(ds: xr.Dataset) -> float:
     the t_on and the fold predictions (each within one delay step) [-].
 
     Frequencies where no class changes in any of the three count as bracketed.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        The map: ``bite_sized``, ``predicted_bite_sized`` and ``predicted_bite_sized_fold``
+        over (``i1i3_hz``, ``delay_s`` [s]).
+
+    Returns
+    -------
+    float
+        The fraction [-].
     """
     d = ds["delay_s"].values
     mid = 0.5 * (d[1:] + d[:-1])

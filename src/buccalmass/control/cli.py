@@ -12,7 +12,37 @@ from .spec import load_controller, load_load
 
 
 def simulate_controller(controller: str, load: str | None, duration, params, out: Path, rtol: float, output_interval: float) -> str:
-    """Run one closed-loop simulation and write it; returns the line to print."""
+    """Run one closed-loop simulation and write it; returns the line to print.
+
+    Parameters
+    ----------
+    controller : str
+        A built-in controller's name or a controller file (TOML).
+    load : str or None
+        A built-in load's name or a load file; no load when None.
+    duration : float or None
+        Run length [s]; required.
+    params : Parameters
+        The parameters.
+    out : pathlib.Path
+        The output file (``.csv`` also writes ``RUN.events.csv``).
+    rtol : float
+        Relative tolerance of the integrator [-].
+    output_interval : float
+        Interval of the output samples [s].
+
+    Returns
+    -------
+    str
+        One line: the files, the number of samples and events, the status and the peak
+        protraction [BML].
+
+    Raises
+    ------
+    InputError
+        For a missing or non-positive duration, an unknown controller or load, or an output that
+        cannot be written.
+    """
     ctl = load_controller(controller)
     ld = load_load(load) if load is not None else None
     if duration is None:

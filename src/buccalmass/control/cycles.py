@@ -50,6 +50,23 @@ def cycle_table(run: xr.Dataset) -> pd.DataFrame:
     Columns: ``start_s``, ``period_s``, ``peak_bml``, ``peak_time_s``,
     ``i1i3_active_impulse_to_peak_ns``, ``i1i3_active_impulse_ns``, ``grasp_close_x_bml``,
     ``behaviour`` (module docstring).
+
+    Parameters
+    ----------
+    run : xarray.Dataset
+        One member's closed-loop run with time courses (``i2_hz`` [Hz], ``x_bml`` [BML],
+        ``f_i1i3_active_n`` [N], ``act_i1i3`` [-], ``grasp`` [-] over ``time`` [s]).
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per cycle (onset of the I2 drive to the next); times [s], positions [BML],
+        impulses [N s].
+
+    Raises
+    ------
+    InputError
+        For a batch (a ``member`` dimension) or a run without time courses.
     """
     if "member" in run.dims:
         raise InputError("cycle_table: select one member first (ds.isel(member=k))")
@@ -90,7 +107,20 @@ def cycle_table(run: xr.Dataset) -> pd.DataFrame:
 
 def settled_cycle(table: pd.DataFrame, rel_tol: float = 0.01) -> int | None:
     """Index of the first cycle from which period and peak change by less than ``rel_tol`` [-]
-    from one cycle to the next until the end; None if never."""
+    from one cycle to the next until the end; None if never.
+
+    Parameters
+    ----------
+    table : pandas.DataFrame
+        :func:`cycle_table`'s result.
+    rel_tol : float
+        Relative tolerance [-].
+
+    Returns
+    -------
+    int or None
+        The row index, or None (also with fewer than two cycles).
+    """
     p = table["period_s"].to_numpy()
     x = table["peak_bml"].to_numpy()
     if p.size < 2:
@@ -112,6 +142,24 @@ def i2_onsets_from_events(neuron_init: np.ndarray, motor_i2_hz: np.ndarray, time
     new value; changes at one time are taken together, as the controller settles at one
     instant).  An onset is a rise of the drive from 0, as in :func:`cycle_table`, whose
     first cycle also starts at t = 0 when I2 is driven from the start.
+
+    Parameters
+    ----------
+    neuron_init : numpy.ndarray
+        Initial value of each neuron (0/1), shape (n_neurons,).
+    motor_i2_hz : numpy.ndarray
+        Each neuron's I2 frequency when on [Hz], shape (n_neurons,).
+    times : numpy.ndarray
+        Event times [s], shape (n_events,), in the log's order.
+    neurons : numpy.ndarray
+        Index of the neuron of each event, shape (n_events,).
+    values : numpy.ndarray
+        Its new value (0/1), shape (n_events,).
+
+    Returns
+    -------
+    numpy.ndarray
+        Onset times [s], increasing.
     """
     on = np.asarray(neuron_init, dtype=bool).copy()
     motor = np.asarray(motor_i2_hz, dtype=float)
@@ -133,7 +181,28 @@ def periods_from_events(cc, event_time_s, event_neuron, event_value, n_events, d
     :func:`i2_onsets_from_events`) from a batch's event log (the Dataset of
     :func:`buccalmass.control.simulate_closed_loop`: ``event_time_s`` [s], ``event_neuron``
     names, ``event_value``, ``n_events``; ``cc`` the compiled controller, for the neurons'
-    order, initial values and motor map).  Onsets after ``duration`` [s] cannot occur."""
+    order, initial values and motor map).  Onsets after ``duration`` [s] cannot occur.
+
+    Parameters
+    ----------
+    cc : CompiledController
+        The compiled controller (``neuron_names``, ``neuron_init``, ``motor``).
+    event_time_s : array_like
+        Event times [s], shape (members, max_events) (or (max_events,) for one member).
+    event_neuron : array_like
+        Neuron names of the events, same shape.
+    event_value : array_like
+        New values of the events (0/1), same shape.
+    n_events : array_like
+        Number of logged events per member, shape (members,) (or a scalar).
+    duration : float
+        Run length [s].
+
+    Returns
+    -------
+    list of numpy.ndarray
+        Per member the periods [s] of its complete cycles.
+    """
     index = {name: k for k, name in enumerate(cc.neuron_names)}
     t_all = np.atleast_2d(event_time_s)
     n_all = np.atleast_2d(event_neuron)

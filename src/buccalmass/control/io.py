@@ -20,12 +20,34 @@ __all__ = ["events_path", "check_outputs", "write_closed_loop"]
 
 
 def events_path(out: Path) -> Path:
-    """``RUN.events.csv`` beside a CSV output ``RUN.csv``."""
+    """``RUN.events.csv`` beside a CSV output ``RUN.csv``.
+
+    Parameters
+    ----------
+    out : pathlib.Path
+        The run's CSV file.
+
+    Returns
+    -------
+    pathlib.Path
+        ``RUN.events.csv`` in the same folder.
+    """
     return out.with_name(out.stem + ".events.csv")
 
 
 def check_outputs(out: Path) -> None:
-    """Fail before any work if the output (and, for CSV, the event file) cannot be written."""
+    """Fail before any work if the output (and, for CSV, the event file) cannot be written.
+
+    Parameters
+    ----------
+    out : pathlib.Path
+        The ``--out`` file.
+
+    Raises
+    ------
+    InputError
+        When the event file of a CSV output cannot be written.
+    """
     if out.suffix.lower() == ".csv":
         try:
             check_writable(events_path(out))
@@ -35,7 +57,23 @@ def check_outputs(out: Path) -> None:
 
 def write_closed_loop(ds: xr.Dataset, out: Path, provenance: dict | None = None) -> list[Path]:
     """Write a single closed-loop run (all or nothing) with its ``provenance``
-    (:func:`buccalmass.provenance.provenance`); returns the files written."""
+    (:func:`buccalmass.provenance.provenance`); returns the files written.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        One closed-loop run (:func:`buccalmass.control.simulate_closed_loop`).
+    out : pathlib.Path
+        The output file: ``.csv`` (time courses, and the event log in ``RUN.events.csv``) or a
+        format :func:`buccalmass.io.write_run` writes whole.
+    provenance : dict, optional
+        Provenance record for the sidecars; none when None.
+
+    Returns
+    -------
+    list of pathlib.Path
+        The files written (not counting sidecars).
+    """
     from ..provenance import sidecar_path
     from .run import event_table
 

@@ -31,7 +31,20 @@ __all__ = ["ramp_profile", "prescribed_load", "seaweed_load", "tether_tension", 
 
 @njit(cache=True)
 def ramp_profile(t: float, t_start: float, t_end: float) -> float:
-    """0 before ``t_start``, rising linearly to 1 at ``t_end``, 1 after [s] -> [-]."""
+    """0 before ``t_start``, rising linearly to 1 at ``t_end``, 1 after [s] -> [-].
+
+    Parameters
+    ----------
+    t : float
+        Time [s].
+    t_start, t_end : float
+        Start and end of the ramp [s], t_start < t_end.
+
+    Returns
+    -------
+    float
+        The ramp's value [-], in [0, 1].
+    """
     if t <= t_start:
         return 0.0
     if t >= t_end:
@@ -41,14 +54,48 @@ def ramp_profile(t: float, t_start: float, t_end: float) -> float:
 
 @njit(cache=True)
 def prescribed_load(t: float, grasp: float, force: float, t_start: float, t_end: float):
-    """(protracting, retracting, hold) load [N] of the prescribed ramp F = force g ramp(t)."""
+    """(protracting, retracting, hold) load [N] of the prescribed ramp F = force g ramp(t).
+
+    Parameters
+    ----------
+    t : float
+        Time [s].
+    grasp : float
+        Grasper closure g [-], in [0, 1].
+    force : float
+        Full force F [N].
+    t_start, t_end : float
+        Start and end of the ramp [s].
+
+    Returns
+    -------
+    protracting, retracting, hold : float
+        The load [N], the same in all three.
+    """
     f = force * grasp * ramp_profile(t, t_start, t_end)
     return f, f, f
 
 
 @njit(cache=True)
 def seaweed_load(grasp: float, grasp_force: float, mu_static: float, mu_kinetic: float, attached: bool):
-    """(protracting, retracting, hold) load [N] of a held, tethered seaweed; zeros once broken."""
+    """(protracting, retracting, hold) load [N] of a held, tethered seaweed; zeros once broken.
+
+    Parameters
+    ----------
+    grasp : float
+        Grasper closure g [-].
+    grasp_force : float
+        Normal force of the closed grasper [N].
+    mu_static, mu_kinetic : float
+        Friction coefficients [-].
+    attached : bool
+        Whether the seaweed is still attached (not broken).
+
+    Returns
+    -------
+    protracting, retracting, hold : float
+        The load [N]: 0, mu_k F_grasp g and mu_s F_grasp g.
+    """
     if not attached or grasp <= 0.0:
         return 0.0, 0.0, 0.0
     normal = grasp_force * grasp
@@ -57,7 +104,24 @@ def seaweed_load(grasp: float, grasp_force: float, mu_static: float, mu_kinetic:
 
 @njit(cache=True)
 def retraction_pull(x: float, act_i2: float, act_i1i3: float, maxwell_force: float, p) -> float:
-    """Net axial force at rest on the hinge's retraction branch without load [N] (< 0: pulls back)."""
+    """Net axial force at rest on the hinge's retraction branch without load [N] (< 0: pulls back).
+
+    Parameters
+    ----------
+    x : float
+        Sphere position X [m].
+    act_i2, act_i1i3 : float
+        Active fractions Act [-].
+    maxwell_force : float
+        Maxwell force F_M [N].
+    p : numpy.record
+        Parameter record (:attr:`buccalmass.params.Parameters.record`, SI units).
+
+    Returns
+    -------
+    float
+        The net force at v = 0 on the retraction branch [N].
+    """
     state = muscle_state(x, act_i2, act_i1i3, p)
     f_i2, f_i1i3 = muscle_axial_forces(state, 0.0, p)
     return f_i2 + f_i1i3 - hinge_elastic_force(x - p.hinge_zero_position, 0.0, p) - maxwell_force
@@ -67,7 +131,24 @@ def retraction_pull(x: float, act_i2: float, act_i1i3: float, maxwell_force: flo
 def tether_tension(v: float, pull_at_rest: float, load_retracting: float, load_hold: float) -> float:
     """Force the load carries [N] given the velocity ``v`` [m/s]: 0 while protracting, the kinetic
     value while retracting, and at rest the reaction that holds the sphere, ``-pull_at_rest``
-    clipped to [0, hold] (the hinge's stick zone takes the rest)."""
+    clipped to [0, hold] (the hinge's stick zone takes the rest).
+
+    Parameters
+    ----------
+    v : float
+        Sphere velocity [m/s].
+    pull_at_rest : float
+        Net force at rest without load [N] (:func:`retraction_pull`).
+    load_retracting : float
+        Kinetic load while retracting [N].
+    load_hold : float
+        Largest reaction at rest [N].
+
+    Returns
+    -------
+    float
+        The tension [N], >= 0.
+    """
     if v > 0.0:
         return 0.0
     if v < 0.0:
@@ -77,5 +158,20 @@ def tether_tension(v: float, pull_at_rest: float, load_retracting: float, load_h
 
 @njit(cache=True)
 def grasp_rate(grasp: float, command: float, tau: float) -> float:
-    """dg/dt = (command - g) / tau [1/s] (one lag, tau [s])."""
+    """dg/dt = (command - g) / tau [1/s] (one lag, tau [s]).
+
+    Parameters
+    ----------
+    grasp : float
+        Grasper closure g [-].
+    command : float
+        Commanded closure [-] (0 or 1).
+    tau : float
+        Time constant [s].
+
+    Returns
+    -------
+    float
+        dg/dt [1/s].
+    """
     return (command - grasp) / tau

@@ -33,6 +33,37 @@ def simulate_reference(controller, params: Parameters | None = None, duration: f
 
     Returns ``{"events": DataFrame(time_s, neuron, value), "t": [s], "y": (n x 6) states,
     "status": str, "nfev": int}``; atol = rtol x :data:`buccalmass.control.run.LOOP_STATE_SCALE`.
+
+    Parameters
+    ----------
+    controller : Controller or str
+        The controller, or a built-in preset's name or a file.
+    params : Parameters, optional
+        The parameters; the defaults when None.
+    duration : float
+        Run length [s].
+    load : Load or str, optional
+        The load; none when None.
+    thresholds : dict, optional
+        Threshold overrides by name, one value each [their units].
+    method : str
+        SciPy's integrator (:func:`scipy.integrate.solve_ivp`).
+    rtol : float
+        Relative tolerance [-].
+    max_events : int
+        Size of the event log.
+
+    Returns
+    -------
+    dict
+        As above; the states' columns are the closed loop's state layout (SI units).
+
+    Raises
+    ------
+    InputError
+        For more than one value of a threshold.
+    SolverError
+        When the integrator fails or an event is not crossed.
     """
     ctl = _as_controller(controller)
     ld = _as_load(load)

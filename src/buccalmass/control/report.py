@@ -43,13 +43,42 @@ def _cycle_summary(ds) -> dict:
 
 
 def unstable_equilibrium_bml(params: Parameters) -> float:
-    """Unstable equilibrium of I1/I3 alone at its maximal activation [BML from rest]."""
+    """Unstable equilibrium of I1/I3 alone at its maximal activation [BML from rest].
+
+    Parameters
+    ----------
+    params : Parameters
+        The parameters.
+
+    Returns
+    -------
+    float
+        Its displacement from rest [BML].
+    """
     _, a13 = maximal_activations(params)
     (eq,) = [e for e in find_equilibria(0.0, a13, params) if e.stability == "unstable"]
     return (eq.position_m - params["rest_position"]) / params["buccal_mass_length"]
 
 
 def closed_loop_report(duration: float = 60.0, params: Parameters | None = None) -> dict:
+    """The closed-loop results of docs/control.md: built-in presets against the animals' periods,
+    the x_on sweep of the reduced swallow, loads, sensory switches and rejection.
+
+    Parameters
+    ----------
+    duration : float
+        Length of each run [s].
+    params : Parameters, optional
+        The parameters; the defaults when None.
+
+    Returns
+    -------
+    dict
+        ``duration_s``, the animals' and the paper's periods [s], ``presets`` (per preset its
+        cycle summary and period against the animals'), the x_on sweep's classes and band
+        [BML], ``loads`` (per controller and load the lengthening [%], breaks, rearms and largest
+        load [N]), ``sensory_switch`` (the cycles around each switch) and ``rejection``.
+    """
     params = params or Parameters.default()
     out: dict = {"duration_s": duration, "animals_period_s": ANIMAL_PERIOD_S, "paper_max_period_s": PAPER_MAX_PERIOD_S}
     presets = {}
@@ -120,7 +149,20 @@ def closed_loop_report(duration: float = 60.0, params: Parameters | None = None)
 
 
 def write_figures(out_dir, params: Parameters | None = None) -> list:
-    """docs/figures/closed_loop.png (five runs: presets, a breakable seaweed, two sensory switches) and closed_loop_x_on.png."""
+    """docs/figures/closed_loop.png (five runs: presets, a breakable seaweed, two sensory switches) and closed_loop_x_on.png.
+
+    Parameters
+    ----------
+    out_dir : str or pathlib.Path
+        The folder (e.g. docs/figures).
+    params : Parameters, optional
+        The parameters; the defaults when None.
+
+    Returns
+    -------
+    list of pathlib.Path
+        The two files written.
+    """
     from pathlib import Path
 
     from ..io import atomic_path

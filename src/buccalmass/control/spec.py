@@ -1,6 +1,6 @@
 """Controllers and loads as data: the description, its TOML form, and its compilation to arrays.
 
-A closed-loop controller (issue 14, docs/control.md) is a small Boolean circuit that reads
+A closed-loop controller (docs/control.md) is a small Boolean circuit that reads
 the mechanics back:
 
 * **signals** of the model (:data:`SIGNALS`): position, velocity, activations, I1/I3's axial
@@ -99,6 +99,18 @@ class SensoryInput:
     values: tuple[bool, ...]
 
     def value_at(self, t: float) -> bool:
+        """The input's value at time ``t``.
+
+        Parameters
+        ----------
+        t : float
+            Time [s].
+
+        Returns
+        -------
+        bool
+            The value of the last breakpoint at or before ``t`` (the first before 0).
+        """
         k = int(np.searchsorted(self.times_s, t, side="right")) - 1
         return bool(self.values[max(k, 0)])
 
@@ -131,9 +143,27 @@ class Controller:
 
     @property
     def neuron_names(self) -> tuple[str, ...]:
+        """The neurons' names, in evaluation order."""
         return tuple(self.neurons)
 
     def comparator(self, name: str) -> Comparator:
+        """The comparator called ``name``.
+
+        Parameters
+        ----------
+        name : str
+            The comparator's name.
+
+        Returns
+        -------
+        Comparator
+            The comparator.
+
+        Raises
+        ------
+        InputError
+            When there is none of that name (the message lists the comparators).
+        """
         for c in self.comparators:
             if c.name == name:
                 return c
@@ -141,7 +171,23 @@ class Controller:
 
     def thresholds(self, **per_member: Sequence[float] | float) -> dict[str, np.ndarray]:
         """Per-member thresholds ``{comparator: array}`` for :func:`compile_controller`
-        (a check of the names; the values are in the signal's unit)."""
+        (a check of the names; the values are in the signal's unit).
+
+        Parameters
+        ----------
+        **per_member : float or sequence of float
+            Comparator name -> its threshold for each member (or one for all) [signal units].
+
+        Returns
+        -------
+        dict of str to numpy.ndarray
+            Comparator name -> thresholds, shape (1,) or (n,).
+
+        Raises
+        ------
+        InputError
+            For an unknown comparator or a value that is not finite.
+        """
         out = {}
         for name, values in per_member.items():
             self.comparator(name)
@@ -152,7 +198,23 @@ class Controller:
         return out
 
     def with_inputs(self, **schedules: Sequence[tuple[float, bool]]) -> "Controller":
-        """A copy with some sensory inputs replaced by schedules ``[(time_s, value), ...]``."""
+        """A copy with some sensory inputs replaced by schedules ``[(time_s, value), ...]``.
+
+        Parameters
+        ----------
+        **schedules : sequence of (float, bool)
+            Input name -> its breakpoints (time [s], value), first at 0.
+
+        Returns
+        -------
+        Controller
+            The copy, named ``NAME+inputs``.
+
+        Raises
+        ------
+        InputError
+            For an unknown input.
+        """
         known = {i.name: i for i in self.inputs}
         new = dict(known)
         for name, rows in schedules.items():
@@ -336,7 +398,26 @@ def _table(data, key, where, kind=dict, required=True):
 
 
 def controller_from_toml(text: str, where: str) -> Controller:
-    """Parse a controller TOML document (format: docs/control.md); errors name ``where``."""
+    """Parse a controller TOML document (format: docs/control.md); errors name ``where``.
+
+    Parameters
+    ----------
+    text : str
+        The TOML document.
+    where : str
+        Its origin (a file name), named in the errors.
+
+    Returns
+    -------
+    Controller
+        The controller (thresholds in their signals' units, times [s], frequencies [Hz]).
+
+    Raises
+    ------
+    InputError
+        For malformed TOML, unknown sections or keys, missing entries, or rules that name
+        nothing defined.
+    """
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
@@ -402,7 +483,25 @@ def controller_from_toml(text: str, where: str) -> Controller:
 
 
 def load_from_toml(text: str, where: str) -> Load:
-    """Parse a load TOML document (a ``[load]`` table; docs/control.md)."""
+    """Parse a load TOML document (a ``[load]`` table; docs/control.md).
+
+    Parameters
+    ----------
+    text : str
+        The TOML document.
+    where : str
+        Its origin (a file name), named in the errors; its stem is the default name.
+
+    Returns
+    -------
+    Load
+        The load (forces [N], times [s], coefficients [-]).
+
+    Raises
+    ------
+    InputError
+        For malformed TOML, an unknown or missing key, or a value out of range.
+    """
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
@@ -435,13 +534,25 @@ def _preset_text(kind: str, name: str) -> str | None:
 
 
 def builtin_controllers() -> tuple[str, ...]:
-    """Names of the controllers shipped as package data."""
+    """Names of the controllers shipped as package data.
+
+    Returns
+    -------
+    tuple of str
+        Sorted names.
+    """
     d = resources.files("buccalmass.control").joinpath("presets/controllers")
     return tuple(sorted(p.name[:-5] for p in d.iterdir() if p.name.endswith(".toml")))
 
 
 def builtin_loads() -> tuple[str, ...]:
-    """Names of the loads shipped as package data."""
+    """Names of the loads shipped as package data.
+
+    Returns
+    -------
+    tuple of str
+        Sorted names.
+    """
     d = resources.files("buccalmass.control").joinpath("presets/loads")
     return tuple(sorted(p.name[:-5] for p in d.iterdir() if p.name.endswith(".toml")))
 
@@ -462,13 +573,35 @@ def _read(name_or_path: str | Path, kind: str, builtins: tuple[str, ...]) -> tup
 
 
 def load_controller(name_or_path: str | Path) -> Controller:
-    """A built-in controller by name (:func:`builtin_controllers`) or a TOML file."""
+    """A built-in controller by name (:func:`builtin_controllers`) or a TOML file.
+
+    Parameters
+    ----------
+    name_or_path : str or pathlib.Path
+        A built-in name or a file.
+
+    Returns
+    -------
+    Controller
+        The controller.
+    """
     text, where = _read(name_or_path, "controllers", builtin_controllers())
     return controller_from_toml(text, where)
 
 
 def load_load(name_or_path: str | Path) -> Load:
-    """A built-in load by name (:func:`builtin_loads`) or a TOML file."""
+    """A built-in load by name (:func:`builtin_loads`) or a TOML file.
+
+    Parameters
+    ----------
+    name_or_path : str or pathlib.Path
+        A built-in name or a file.
+
+    Returns
+    -------
+    Load
+        The load.
+    """
     text, where = _read(name_or_path, "loads", builtin_loads())
     return load_from_toml(text, where)
 
@@ -505,6 +638,7 @@ class CompiledController:
 
     @property
     def n_members(self) -> int:
+        """Number of members (rows of the thresholds)."""
         return self.thr_on.shape[0]
 
 
@@ -513,6 +647,23 @@ def compile_controller(controller: Controller, load: Load | None = None, n: int 
 
     ``thresholds`` maps comparator names to one value or ``n`` values (the comparator's
     ``threshold``; its hysteresis is kept).
+
+    Parameters
+    ----------
+    controller : Controller
+        The controller.
+    load : Load, optional
+        The load; none when None (a seaweed adds the ``seaweed_attached`` neuron and its three
+        comparators).
+    n : int
+        Number of members.
+    thresholds : mapping of str to numpy.ndarray, optional
+        Per-member thresholds by comparator name (:meth:`Controller.thresholds`) [signal units].
+
+    Returns
+    -------
+    CompiledController
+        The arrays, thresholds of shape (n, n_c).
     """
     comps = list(controller.comparators)
     neurons = dict(controller.neurons)

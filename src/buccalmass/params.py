@@ -295,10 +295,6 @@ def scale_hinge_stiffness(params: Parameters, factor: float) -> Parameters:
     the elastic force S0 x_h is scaled by ``factor`` everywhere.  The Maxwell
     element and the dashpots are unchanged.
 
-    >>> p = scale_hinge_stiffness(Parameters.default(), 1.2)
-    >>> round(p["hinge_a2"] / Parameters.default()["hinge_a2"], 12)
-    1.2
-
     Parameters
     ----------
     params : Parameters
@@ -315,6 +311,12 @@ def scale_hinge_stiffness(params: Parameters, factor: float) -> Parameters:
     ------
     InputError
         When ``factor`` is not a positive finite number.
+
+    Examples
+    --------
+    >>> p = scale_hinge_stiffness(Parameters.default(), 1.2)
+    >>> round(p["hinge_a2"] / Parameters.default()["hinge_a2"], 12)
+    1.2
     """
     if isinstance(factor, bool) or not (isinstance(factor, (int, float)) and math.isfinite(factor) and factor > 0):
         raise InputError(f"hinge stiffness factor must be a positive number, got {factor!r}")

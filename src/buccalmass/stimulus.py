@@ -159,12 +159,6 @@ def square_pulses(
     i2, i1i3 : list of (freq_hz, start_s, end_s)
         Non-overlapping pulses of each muscle [Hz, s, s].
 
-    Examples
-    --------
-    >>> s = square_pulses(i2=[(20.0, 0.0, 5.0)], i1i3=[(20.0, 3.0, 8.5)])
-    >>> s.time_s.tolist(), s.i2_hz.tolist(), s.i1i3_hz.tolist()
-    ([0.0, 3.0, 5.0, 8.5], [20.0, 20.0, 0.0, 0.0], [0.0, 20.0, 20.0, 0.0])
-
     Returns
     -------
     Stimulus
@@ -176,6 +170,12 @@ def square_pulses(
     InputError
         For a non-finite value, a frequency outside [0, MAX_FREQUENCY_HZ], an end not after
         its start or a negative start, or overlapping pulses of one muscle.
+
+    Examples
+    --------
+    >>> s = square_pulses(i2=[(20.0, 0.0, 5.0)], i1i3=[(20.0, 3.0, 8.5)])
+    >>> s.time_s.tolist(), s.i2_hz.tolist(), s.i1i3_hz.tolist()
+    ([0.0, 3.0, 5.0, 8.5], [20.0, 20.0, 0.0, 0.0], [0.0, 20.0, 20.0, 0.0])
     """
     pulses = {"i2": list(i2), "i1i3": list(i1i3)}
     times = {0.0}

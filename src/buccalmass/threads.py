@@ -37,11 +37,6 @@ CHUNKS_PER_THREAD = 4
 def ranges(n: int, k: int) -> list[tuple[int, int]]:
     """``0 .. n`` in ``min(k, n)`` contiguous ranges whose lengths differ by at most one.
 
-    >>> ranges(10, 3)
-    [(0, 3), (3, 6), (6, 10)]
-    >>> ranges(2, 4)
-    [(0, 1), (1, 2)]
-
     Parameters
     ----------
     n : int
@@ -53,6 +48,13 @@ def ranges(n: int, k: int) -> list[tuple[int, int]]:
     -------
     list of tuple of int
         ``(lo, hi)`` pairs, half-open, covering ``0 .. n`` in order.
+
+    Examples
+    --------
+    >>> ranges(10, 3)
+    [(0, 3), (3, 6), (6, 10)]
+    >>> ranges(2, 4)
+    [(0, 1), (1, 2)]
     """
     k = max(1, min(int(k), int(n)))
     return [(i * n // k, (i + 1) * n // k) for i in range(k)]

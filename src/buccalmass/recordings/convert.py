@@ -190,7 +190,7 @@ def convert_file(
         A neurotic metadata file with the ENG channel's amplitude windows.
     windows_dataset : str, optional
         Which top-level data set of ``windows_yaml`` to use; required if several have
-    discriminators.
+        discriminators.
     threshold_sd : float
         Spike detection threshold [noise SD].
     max_isi_s : float

@@ -232,9 +232,6 @@ def swallow_i2_duration_s(peak_bml: float, params: SynthParams = SynthParams()) 
     D / (r v_max) with D = ``peak_bml`` x ``buccal_mass_length_m`` [m], v_max =
     ``swallow_peak_speed_m_s`` and r = ``swallow_mean_over_peak_speed`` (module docstring).
 
-    >>> round(swallow_i2_duration_s(0.28), 2)
-    2.39
-
     Parameters
     ----------
     peak_bml : float
@@ -246,6 +243,11 @@ def swallow_i2_duration_s(peak_bml: float, params: SynthParams = SynthParams()) 
     -------
     float
         Duration of the I2 burst [s].
+
+    Examples
+    --------
+    >>> round(swallow_i2_duration_s(0.28), 2)
+    2.39
     """
     p = params
     return float(peak_bml * p.buccal_mass_length_m / (p.swallow_mean_over_peak_speed * p.swallow_peak_speed_m_s))

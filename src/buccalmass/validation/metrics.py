@@ -30,9 +30,6 @@ def cycle_onsets(t: np.ndarray, drive: np.ndarray) -> np.ndarray:
     """Times [s] at which ``drive`` (the protractor's stimulation [Hz], or any signal that is 0
     when off) rises from 0, and ``t[0]`` if it is on from the start.
 
-    >>> cycle_onsets(np.arange(6.0), np.array([1, 0, 0, 2, 0, 3]))
-    array([0., 3., 5.])
-
     Parameters
     ----------
     t : numpy.ndarray
@@ -44,6 +41,11 @@ def cycle_onsets(t: np.ndarray, drive: np.ndarray) -> np.ndarray:
     -------
     numpy.ndarray
         Onset times [s], increasing.
+
+    Examples
+    --------
+    >>> cycle_onsets(np.arange(6.0), np.array([1, 0, 0, 2, 0, 3]))
+    array([0., 3., 5.])
     """
     on = np.nan_to_num(np.asarray(drive, dtype=float)) > 0.0
     idx = list(np.flatnonzero(on[1:] & ~on[:-1]) + 1)

@@ -645,9 +645,6 @@ class CompiledController:
 def compile_controller(controller: Controller, load: Load | None = None, n: int = 1, thresholds: Mapping[str, np.ndarray] | None = None) -> CompiledController:
     """Compile ``controller`` (+ ``load``) to arrays for ``n`` members.
 
-    ``thresholds`` maps comparator names to one value or ``n`` values (the comparator's
-    ``threshold``; its hysteresis is kept).
-
     Parameters
     ----------
     controller : Controller
@@ -658,7 +655,8 @@ def compile_controller(controller: Controller, load: Load | None = None, n: int 
     n : int
         Number of members.
     thresholds : mapping of str to numpy.ndarray, optional
-        Per-member thresholds by comparator name (:meth:`Controller.thresholds`) [signal units].
+        Comparator name -> one value or ``n`` values of its ``threshold`` [signal units]
+        (:meth:`Controller.thresholds`); its hysteresis is kept.
 
     Returns
     -------

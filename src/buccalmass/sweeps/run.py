@@ -579,10 +579,6 @@ def run_sweep(
 ) -> dict[str, Any]:
     """Run the chunks of ``plan`` that are not done yet; returns a summary ``{members, computed, seconds, ...}``.
 
-    ``cluster``: a local :class:`ClusterClient` already starting (:meth:`ClusterClient.connect_in_background`,
-    so that the workers start while the client builds the design); the caller closes it.
-    ``t0``: the ``time.perf_counter()`` the times reported are counted from (default: now).
-
     Parameters
     ----------
     plan : SweepPlan
@@ -596,9 +592,10 @@ def run_sweep(
     progress : bool
         Show a progress bar.
     cluster : ClusterClient, optional
-        A local cluster already starting; the caller closes it.
+        A local cluster already starting (:meth:`ClusterClient.connect_in_background`, so that
+        the workers start while the client builds the design); the caller closes it.
     t0 : float, optional
-        ``time.perf_counter()`` at the start [s].
+        The ``time.perf_counter()`` the times reported are counted from [s]; now when None.
 
     Returns
     -------

@@ -63,7 +63,8 @@ def simulate_reference(controller, params: Parameters | None = None, duration: f
     InputError
         For more than one value of a threshold.
     SolverError
-        When the integrator fails or an event is not crossed.
+        When the controller does not settle at an event (chattering, a full event log), the
+        integrator fails, or a located event is not crossed.
     """
     ctl = _as_controller(controller)
     ld = _as_load(load)

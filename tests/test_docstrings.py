@@ -78,8 +78,13 @@ PENDING = {
 }
 
 
+def _matches(rel: str, pattern: str) -> bool:
+    """Whether module ``rel`` (``"sweeps/run.py"``) is ``pattern``: a file, or ``"folder/*"``."""
+    return rel == pattern or (pattern.endswith("/*") and rel.startswith(pattern[:-1]))
+
+
 def _is_pending(rel: str) -> bool:
-    return any(rel == p or (p.endswith("/*") and rel.startswith(p[:-1])) for p in PENDING)
+    return any(_matches(rel, p) for p in PENDING)
 
 
 def _public_module(rel: str) -> bool:
@@ -245,7 +250,7 @@ def test_public_functions_have_numpydoc_docstrings(rel):
 
 def test_pending_names_only_files_that_exist():
     modules = _modules()
-    stale = [p for p in PENDING if not any(_is_pending(m) and (m == p or m.startswith(p[:-1])) for m in modules)]
+    stale = sorted(p for p in PENDING if not any(_matches(m, p) for m in modules))
     assert not stale, f"PENDING names files that are not in src/buccalmass: {stale}"
 
 

@@ -163,7 +163,8 @@ def analyze(spec: SweepSpec, ds) -> dict[str, Any]:
     Returns
     -------
     dict
-        As above: each index in the output's unit per factor unit (Morris) or [-] (Sobol).
+        As above: Sobol indices [-]; Morris mu_star and sigma in the output's unit (elementary
+        effects over each factor's range scaled to [0, 1]).
     """
     x = np.column_stack([ds[name].values for name in spec.factor_names])
     full: dict[str, Any] = {}

@@ -273,7 +273,8 @@ def write_movie(run: xr.Dataset, params: Parameters, path: str | Path, *, fps: f
     Raises
     ------
     InputError
-        For another suffix or format, or a ``dpi`` out of range.
+        For another suffix or format, a ``dpi`` out of range, or ``fps`` and ``speed`` that
+        give no frame or too many (:func:`frame_times`).
     """
     path = Path(path)
     suffix = f".{format.lower()}" if format else path.suffix.lower()

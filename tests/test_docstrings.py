@@ -17,7 +17,10 @@ The rule (BRIEF's shared docstring rule, read from the source with :mod:`ast`, n
   (``----------``) that names exactly those parameters (``a, b : float`` names two). A
   ``Returns`` section when its body (not counting nested functions, lambdas and classes) has a
   ``return <value>`` other than ``return None``, a ``Yields`` section when it has a ``yield``;
-  neither for a property or ``__init__``. No section numpydoc does not know.
+  neither for a property or ``__init__``. No warning from numpydoc's parser (a section it does
+  not know, an underline of the wrong length).
+- **Files not yet done.** The modules in :data:`PENDING` are documented on other branches; until
+  those are merged their test is a non-strict xfail. Everything else is checked strictly.
 
 How: the signatures and bodies come from :mod:`ast`; the docstrings are parsed by numpydoc's own
 parser, :class:`numpydoc.docscrape.NumpyDocString` (a section is one only with its underline,

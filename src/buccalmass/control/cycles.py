@@ -27,7 +27,7 @@ import xarray as xr
 
 from ..errors import InputError
 
-__all__ = ["cycle_table", "settled_cycle", "i2_onsets_from_events", "periods_from_events", "BEHAVIOURS"]
+__all__ = ["cycle_table", "classify_cycle", "settled_cycle", "i2_onsets_from_events", "periods_from_events", "BEHAVIOURS"]
 
 BEHAVIOURS = ("bite", "swallow", "rejection")
 
@@ -42,6 +42,28 @@ REJECTION_CLOSING_FRACTION = 0.3
 
 def _trapz(y, x):
     return float(np.trapezoid(y, x)) if hasattr(np, "trapezoid") else float(np.trapz(y, x))
+
+
+def classify_cycle(impulse_to_peak_ns: float, grasp_close_x_bml: float, peak_bml: float) -> str:
+    """What one feeding cycle is (module docstring): ``rejection``, ``bite`` or ``swallow``.
+
+    Parameters
+    ----------
+    impulse_to_peak_ns : float
+        Impulse of I1/I3's active axial force from the cycle's start to its peak [N s].
+    grasp_close_x_bml : float
+        X where the grasper first closed between the start and the peak, NaN if it did not [BML].
+    peak_bml : float
+        The cycle's peak X [BML].
+
+    Returns
+    -------
+    str
+        One of :data:`BEHAVIOURS`.
+    """
+    if np.isfinite(grasp_close_x_bml) and grasp_close_x_bml < REJECTION_CLOSING_FRACTION * peak_bml:
+        return "rejection"
+    return "bite" if impulse_to_peak_ns > 0 else "swallow"
 
 
 def cycle_table(run: xr.Dataset) -> pd.DataFrame:
@@ -74,10 +96,7 @@ def cycle_table(run: xr.Dataset) -> pd.DataFrame:
         lo = max(a, 1)
         closes = np.flatnonzero(closed[lo : k + 1] & ~closed[lo - 1 : k]) + lo
         x_close = x[closes[0]] if closes.size else np.nan
-        if closes.size and x_close < REJECTION_CLOSING_FRACTION * x[k]:
-            behaviour = "rejection"
-        else:
-            behaviour = "bite" if imp_peak > 0 else "swallow"
+        behaviour = classify_cycle(imp_peak, x_close, x[k])
         rows.append({
             "start_s": t[a], "period_s": t[b] - t[a], "peak_bml": x[k], "peak_time_s": t[k],
             "i1i3_active_impulse_to_peak_ns": imp_peak, "i1i3_active_impulse_ns": imp, "grasp_close_x_bml": x_close,

@@ -260,16 +260,62 @@ def test_the_other_built_in_controllers(controller):
     assert np.all(np.sort(np.abs(cyc.multipliers))[:-1] < 1.0)
 
 
-def test_continuation_in_a_threshold_marks_the_behaviour_change():
-    """x_on 0.14 BML (the reduced swallow) to 0.25 BML (above the pure-bite boundary of
-    docs/control.md, 0.225 BML): a swallow, then a bite, the change marked."""
+@pytest.mark.slow
+def test_arclength_continuation_turns_around_a_fold_of_cycles():
+    """The reduced swallow continued in x_on from 0.15645 BML up: the stable swallow's second
+    multiplier rises to 1 where x_on reaches its largest value on the branch, a fold of cycles
+    (measured at 0.156469 BML; the bite/swallow edge of docs/control.md's batch, whose members at
+    x_on 0.1559 and 0.1562 are the sensitive ones), and the branch turns back onto an unstable
+    cycle (a multiplier outside the unit circle) whose period keeps growing.  Natural-parameter
+    shooting just past the fold finds no cycle: there is none with this section sequence there."""
+    from buccalmass.control.floquet import continue_cycle
+    from buccalmass.control.orbit import nontrivial_multipliers
+    from buccalmass.errors import SolverError
+
+    rows = continue_cycle("reduced-swallow", np.linspace(0.15645, 0.1566, 5), parameter="x_on", max_points=14)
+    ok = [r for r in rows if r["status"] == "ok"]
+    values = np.array([r["value"] for r in ok])
+    periods = np.array([r["period_s"] for r in ok])
+    folds = [i for i, r in enumerate(ok) if "fold" in r.get("change", "")]
+    assert len(folds) == 1
+    k = folds[0]
+    fold = ok[k]["fold_value"]
+    assert values.max() == pytest.approx(fold, abs=2e-6)  # the parabola's top: within the points' spacing near the fold
+    assert 0.15646 < fold < 0.15648  # measured 0.156469 (this code)
+    assert values.max() - values[-1] > 1e-7  # turned around (the corrected points' lam is fixed to ~1e-9)
+    assert np.all(np.diff(periods) > 0)  # the period grows monotonically through the fold (a smooth branch in arclength)
+    second = [float(np.max(np.abs(nontrivial_multipliers([complex(*z) for z in r["multipliers"]])))) for r in ok]
+    assert second[0] < 1.0 and second[-1] > 1.0  # stable before, unstable after
+    assert ok[0]["stable"] and not ok[-1]["stable"]
+    assert any("stability lost" in r.get("change", "") for r in ok)
+    assert all(r["behaviour"] == "swallow" for r in ok)
+    with pytest.raises(SolverError):
+        periodic_orbit(HybridLoop("reduced-swallow", thresholds={"x_on": 0.1565}), max_newton=6)
+
+
+def test_arclength_points_are_cycles():
+    """Each point of a pseudo-arclength branch in the load's magnitude is the cycle that shooting
+    finds at that magnitude (period to 1e-8 relative, both Newton-converged at rtol 1e-10), and
+    the branch's parameter moves monotonically where there is no fold."""
     from buccalmass.control.floquet import continue_cycle
 
-    rows = continue_cycle("reduced-swallow", [0.14, 0.25], parameter="x_on")
-    assert [r["status"] for r in rows] == ["ok", "ok"]
-    assert [r["behaviour"] for r in rows] == ["swallow", "bite"]
-    assert rows[1]["change"] == "swallow -> bite"
-    assert rows[0]["period_s"] == pytest.approx(5.2883514, rel=1e-6)  # the preset's own cycle (x_on = 0.14)
+    rows = continue_cycle("reduced-swallow", [0.0, 0.02, 0.04], parameter="load", max_points=3)
+    assert [r["status"] for r in rows] == ["ok"] * 3
+    values = [r["value"] for r in rows]
+    assert values[0] == 0.0 and np.all(np.diff(values) > 0)
+    for r in rows[1:]:
+        cyc = periodic_orbit(HybridLoop("reduced-swallow", load_n=r["value"]))
+        assert r["period_s"] == pytest.approx(cyc.period_s, rel=1e-8)
+
+
+def test_rejection_is_told_from_a_bite():
+    """boolean-reject's cycle is a rejection (the grasper closes at the start of protraction:
+    control.cycles.classify_cycle, the package's one classification, whose threshold was fixed on
+    60-s engine runs of the built-ins), boolean-bite's a bite."""
+    from buccalmass.control.floquet import behaviour
+
+    assert behaviour(periodic_orbit(HybridLoop("boolean-reject"), transient_cycles=4))["behaviour"] == "rejection"
+    assert behaviour(periodic_orbit(HybridLoop("boolean-bite"), transient_cycles=4))["behaviour"] == "bite"
 
 
 def test_isrc_matches_the_shape_change_of_a_slightly_loaded_cycle(swallow):

@@ -265,6 +265,31 @@ def header_is_data(names) -> bool:
     return len(names) > 0
 
 
+def write_json_and_figures(out: str | Path, documents: dict, figures: dict, *, dpi: int = 110) -> None:
+    """Write JSON documents and PNG figures into the folder ``out``, all or none (:func:`atomic_directory`).
+
+    Parameters
+    ----------
+    out : str or Path
+        The output folder.
+    documents : dict
+        {file name: JSON-ready object}; values JSON cannot encode are written as text.
+    figures : dict
+        {file name: matplotlib Figure}, written as PNG.
+    dpi : int
+        Resolution of the figures [dots per inch].
+    """
+    import json
+
+    with atomic_directory(out) as folder:
+        for name, doc in documents.items():
+            with atomic_path(folder / name) as tmp:
+                tmp.write_text(json.dumps(doc, indent=1, default=str))
+        for name, fig in figures.items():
+            with atomic_path(folder / name) as tmp:
+                fig.savefig(tmp, format="png", dpi=dpi)
+
+
 def atomic_write_text(path: str | Path, text: str) -> None:
     """Write ``text`` to ``path`` atomically (UTF-8)."""
     with atomic_path(path) as tmp:

@@ -3,7 +3,6 @@ with stability, folds and (optionally) the folds continued in a second parameter
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import List, Optional
 
@@ -38,7 +37,7 @@ def continue_command(
 ) -> None:
     """Equilibria and stick-zone edges continued in one parameter: stability, folds, fold curves."""
     from ..analysis.continuation import ContinuationProblem, continuation_report, continue_equilibria, continue_fold
-    from ..io import atomic_directory, atomic_path, check_writable
+    from ..io import check_writable, write_json_and_figures
     from ..plotting.continuation import plot_continuation
     from ..provenance import provenance
 
@@ -65,11 +64,6 @@ def continue_command(
                         curves.append(continue_fold(prob, f, second, (s_lo, s_hi), ds=step))
     report = continuation_report(prob, branches, curves)
     report["provenance"] = provenance(params)
-    fig = plot_continuation(report)
-    with atomic_directory(out) as folder:
-        with atomic_path(folder / "continuation.json") as tmp:
-            tmp.write_text(json.dumps(report, indent=1, default=str))
-        with atomic_path(folder / "continuation.png") as tmp:
-            fig.savefig(tmp, format="png", dpi=110)
+    write_json_and_figures(out, {"continuation.json": report}, {"continuation.png": plot_continuation(report)})
     folds = ", ".join(f"{f['value']:.6g} ({f['branch'][0]}, X {f['x_bml']:.4f} BML)" for f in report["folds"]) or "none"
     typer.echo(f"{out}/: continuation.json, continuation.png; {len(branches)} curves; folds in {parameter}: {folds}")

@@ -4,7 +4,6 @@ continued in a threshold or the load magnitude."""
 
 from __future__ import annotations
 
-import json
 import math
 from pathlib import Path
 from typing import List, Optional
@@ -56,7 +55,7 @@ def cycle_command(
 ) -> None:
     """The closed-loop cycle: period, Floquet multipliers, phase response, response to load."""
     from ..control.floquet import HybridLoop, continue_cycle, cycle_report, periodic_orbit
-    from ..io import atomic_directory, atomic_path, check_writable
+    from ..io import check_writable, write_json_and_figures
     from ..plotting.cycle import plot_branch, plot_cycle
     from ..provenance import provenance
 
@@ -90,18 +89,11 @@ def cycle_command(
             rows = continue_cycle(controller, grid, parameter=continue_in, params=params, load=load_obj, load_n=load_n,
                                   thresholds=thresholds, rtol=rtol)
     report["provenance"] = provenance(params)
-    figure = plot_cycle(report)
-    with atomic_directory(out) as folder:
-        with atomic_path(folder / "cycle.json") as tmp:
-            tmp.write_text(json.dumps(report, indent=1, default=str))
-        with atomic_path(folder / "cycle.png") as tmp:
-            figure.savefig(tmp, format="png", dpi=110)
-        if rows is not None:
-            unit = "N" if continue_in == "load" else ""
-            with atomic_path(folder / "branch.json") as tmp:
-                tmp.write_text(json.dumps({"parameter": continue_in, "rows": rows}, indent=1, default=str))
-            with atomic_path(folder / "branch.png") as tmp:
-                plot_branch(rows, continue_in, unit).savefig(tmp, format="png", dpi=110)
+    documents, figures = {"cycle.json": report}, {"cycle.png": plot_cycle(report)}
+    if rows is not None:
+        documents["branch.json"] = {"parameter": continue_in, "rows": rows}
+        figures["branch.png"] = plot_branch(rows, continue_in, "N" if continue_in == "load" else "")
+    write_json_and_figures(out, documents, figures)
     mods = ", ".join(f"{m:.4g}" for m in report["multiplier_moduli"])
     extra = ", branch.json, branch.png" if rows is not None else ""
     typer.echo(f"{out}/: cycle.json, cycle.png{extra}; period {report['period_s']:.9g} s ({report['behaviour']}), "

@@ -30,26 +30,36 @@ import numpy as np
 
 from ..errors import InputError, SolverError
 from .hybrid import HybridLoop
-from .orbit import _cycle, periodic_orbit, return_map
+from .orbit import _cycle, is_stable, periodic_orbit, return_map
 from .responses import behaviour
 
 __all__ = ["continue_cycle", "branch_rows"]
 
 #: Newton steps of one corrector before the step is halved.
 CORRECTOR_STEPS = 6
-#: Tolerance of the corrector in the scaled unknowns [-].
-CORRECTOR_TOL = 1e-9
-#: Relative step of the forward difference in a threshold (times its range) [-].
+#: Tolerance of the corrector in the scaled unknowns [-]: the shooting's accepted floor
+#: (:func:`buccalmass.control.orbit.periodic_orbit` accepts a residual up to 1e-8 where the
+#: integration's noise stops Newton at rtol 1e-10).
+CORRECTOR_TOL = 1e-8
+#: Largest residual [-] at which a Newton update below :data:`CORRECTOR_STEP_FLOOR` ends the
+#: corrector: the residual then is the integration's noise (near a fold, where a multiplier
+#: nears 1, it grows to a few 1e-8 at rtol 1e-10), not the distance to the branch.
+CORRECTOR_FLOOR = 1e-6
+#: Newton update [-, scaled unknowns] below which the corrector stops at the noise floor.
+CORRECTOR_STEP_FLOOR = 1e-7
+#: Relative step of the forward difference in a threshold (times the larger of its magnitude and
+#: its range) [-]: the integration's noise (~1e-10 at rtol 1e-10) over it stays below 1e-3.
 THRESHOLD_DIFFERENCE = 1e-6
 
 
 class _Problem:
     """The continued family: a loop per parameter value and the scaled unknowns."""
 
-    def __init__(self, controller, parameter, params, load, load_n, thresholds, rtol, span):
+    def __init__(self, controller, parameter, params, load, load_n, thresholds, rtol, span, thresholds_start):
         self.controller, self.parameter, self.params, self.load = controller, parameter, params, load
         self.load_n, self.thresholds, self.rtol = load_n, dict(thresholds or {}), rtol
         self.span = span
+        self.difference = THRESHOLD_DIFFERENCE * max(span, abs(float(thresholds_start)))
         self._loops = {}
 
     def loop(self, lam: float) -> HybridLoop:
@@ -91,8 +101,8 @@ class _Problem:
         if self.parameter == "load":
             dP, dT = rm["DP"][:m, n - 1], rm["dperiod_du"][n - 1]
         else:
-            d = THRESHOLD_DIFFERENCE * self.span
-            other = return_map(self.loop(lam + d), self.section(x, base, lam + d), variational=False)
+            d = self.difference
+            other = return_map(self.loop(lam + d), self.section(x, base, lam + d))  # the same steps' error as rm
             dP, dT = (other["u1"] - rm["u1"])[:m] / d, (other["period_s"] - rm["period_s"]) / d
         J[:m, m + 1] = dP / sc
         J[m, m + 1] = -dT / T_ref
@@ -114,10 +124,21 @@ def _correct(prob: _Problem, x_pred, tau, base, T_ref):
         if np.max(np.abs(G)) < CORRECTOR_TOL:
             return x, rm
         try:
-            x = x - np.linalg.solve(A, G)
+            dx = np.linalg.solve(A, G)
         except np.linalg.LinAlgError:
             return None
+        x = x - dx
+        if np.max(np.abs(G)) < CORRECTOR_FLOOR and np.max(np.abs(dx)) < CORRECTOR_STEP_FLOOR:
+            return _correct_once(prob, x, base, T_ref)  # at the integration's noise floor: the point is fixed
     return None
+
+
+def _correct_once(prob: _Problem, x, base, T_ref):
+    """The return map at a corrected point (its data for the row), or None."""
+    try:
+        return x, prob.residual(x, base, T_ref)[2]
+    except (SolverError, InputError):
+        return None
 
 
 def _row(prob: _Problem, x, rm, base, s, T_ref) -> dict:
@@ -126,10 +147,9 @@ def _row(prob: _Problem, x, rm, base, s, T_ref) -> dict:
     loop = prob.loop(lam)
     cyc = _cycle(loop, rm, prob.section(x, base, lam), float(prob.section(x, base, lam)[0][loop.n - 1]), [0.0])
     beh = behaviour(cyc)
-    mods = np.abs(cyc.multipliers)
     return {"value": lam, "arclength": float(s), "period_s": cyc.period_s,
             "multipliers": [[float(np.real(z)), float(np.imag(z))] for z in cyc.multipliers],
-            "stable": bool(np.sort(mods)[-2] < 1.0), "behaviour": beh["behaviour"], "peak_bml": beh["peak_bml"],
+            "stable": is_stable(cyc.multipliers), "behaviour": beh["behaviour"], "peak_bml": beh["peak_bml"],
             "feeding_cycles": beh["feeding_cycles"], "status": "ok"}
 
 
@@ -177,7 +197,7 @@ def continue_cycle(controller, values, *, parameter: str, params=None, load=None
     span = hi - lo
     if span <= 0:
         raise InputError("continue_cycle: the values span no range")
-    prob = _Problem(controller, parameter, params, load, load_n, thresholds, rtol, span)
+    prob = _Problem(controller, parameter, params, load, load_n, thresholds, rtol, span, float(vals[0]))
     lam0 = float(vals[0])
     direction = 1.0 if vals[-1] > vals[0] else -1.0
     ds_max = float(np.min(np.abs(np.diff(vals)))) / span
@@ -232,13 +252,24 @@ def _trace(prob, first, lam0, direction, ds_max, lo, hi, max_points, min_step):
         rows.append(_row(prob, x_new, rm, base, s, T_ref))
         if tau_new[-1] * tau[-1] < 0.0 and len(rows) > 2:
             rows[-1]["change"] = "fold"
-            rows[-1]["fold_value"] = float(x[-1])
+            rows[-1]["fold_value"] = _fold_value(rows[-3:])
         x, tau = x_new, tau_new
         ds = min(ds_max, ds * 1.5)
         if not (lo <= x[-1] <= hi):
             break
     _mark_changes(rows)
     return rows
+
+
+def _fold_value(last3: list[dict]) -> float:
+    """The parameter's extreme on the parabola through three points (arclength, value) around a fold."""
+    s = np.array([r["arclength"] for r in last3])
+    v = np.array([r["value"] for r in last3])
+    a, b, c = np.polyfit(s - s[1], v, 2)
+    if a == 0.0:
+        return float(v[1])
+    s_star = -b / (2 * a)
+    return float(c - b * b / (4 * a)) if abs(s_star) <= abs(s[2] - s[0]) else float(v[1])
 
 
 def first_map(cyc) -> dict:
@@ -280,7 +311,14 @@ def branch_rows(rows: list[dict]) -> list[dict]:
 
 
 def _mark_changes(rows: list[dict]) -> None:
-    """``change`` where the behaviour changes between two converged points (kept where a fold is marked)."""
+    """``change`` where the behaviour or the stability changes between two converged points (after a fold's mark)."""
     for a, b in zip(rows, rows[1:]):
-        if a["status"] == "ok" and b["status"] == "ok" and a["behaviour"] != b["behaviour"]:
-            b["change"] = f"{a['behaviour']} -> {b['behaviour']}" + (" (fold)" if b.get("change") == "fold" else "")
+        if a["status"] != "ok" or b["status"] != "ok":
+            continue
+        notes = [b["change"]] if "change" in b else []
+        if a["behaviour"] != b["behaviour"]:
+            notes.append(f"{a['behaviour']} -> {b['behaviour']}")
+        if a["stable"] != b["stable"]:
+            notes.append("stability lost" if a["stable"] else "stability gained")
+        if notes:
+            b["change"] = ", ".join(notes)

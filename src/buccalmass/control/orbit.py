@@ -21,7 +21,7 @@ from .logic import motor_outputs, update_neurons
 from .mode_field import STICK
 from .spec import LOAD_RAMP, LOAD_SEAWEED, compile_controller
 
-__all__ = ["Cycle", "periodic_orbit", "return_map", "engine_transient", "i2_onset", "TRANSIENT_RTOL"]
+__all__ = ["Cycle", "is_stable", "nontrivial_multipliers", "periodic_orbit", "return_map", "engine_transient", "i2_onset", "TRANSIENT_RTOL"]
 
 #: Relative tolerance of the transient that gives the shooting its first guess [-] (Newton then
 #: works at the loop's tolerance).
@@ -57,6 +57,42 @@ class Cycle:
     newton_iterations: int
     magnitude_n: float
     extras: dict = field(default_factory=dict)
+
+
+def nontrivial_multipliers(multipliers) -> np.ndarray:
+    """The Floquet multipliers without the trivial one (the one nearest 1, along the flow).
+
+    Parameters
+    ----------
+    multipliers : array_like
+        All multipliers (complex) [-].
+
+    Returns
+    -------
+    ndarray
+        The others, in the given order [-].
+    """
+    mu = np.asarray(multipliers, complex)
+    if mu.size == 0:
+        return mu
+    return np.delete(mu, int(np.argmin(np.abs(mu - 1.0))))
+
+
+def is_stable(multipliers) -> bool:
+    """Whether a cycle is orbitally stable: every nontrivial multiplier inside the unit circle.
+
+    Parameters
+    ----------
+    multipliers : array_like
+        All multipliers (complex) [-].
+
+    Returns
+    -------
+    bool
+        True if stable.
+    """
+    rest = nontrivial_multipliers(multipliers)
+    return bool(rest.size == 0 or np.max(np.abs(rest)) < 1.0)
 
 
 def i2_onset(loop: HybridLoop):

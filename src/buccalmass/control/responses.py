@@ -17,7 +17,7 @@ from .cycles import GRASP_CLOSED, classify_cycle
 from .hybrid import STATE_UNITS, HybridLoop
 from .logic import motor_outputs
 from .mode_field import PROTRACT, RETRACT
-from .orbit import Cycle, i2_onset, periodic_orbit
+from .orbit import Cycle, i2_onset, is_stable, periodic_orbit
 from .variational import adjoint_segment
 
 __all__ = ["period_sensitivity", "durations", "orbit_samples", "behaviour", "phase_response", "shape_response", "cycle_report",
@@ -261,7 +261,7 @@ def cycle_report(cyc: Cycle, *, with_prc: bool = True, n_samples: int = 200) -> 
         "multipliers": [[float(np.real(z)), float(np.imag(z))] for z in cyc.multipliers],
         "multiplier_moduli": [float(abs(z)) for z in cyc.multipliers],
         "trivial_multiplier_error": float(np.min(np.abs(cyc.multipliers - 1.0))),
-        "stable": bool(np.sort(np.abs(cyc.multipliers))[-2] < 1.0) if cyc.multipliers.size > 1 else True,
+        "stable": is_stable(cyc.multipliers),
         "dperiod_dload_s_per_n": float(sens["dperiod_deps"]),
         "durations_s": {k: v[0] for k, v in dur.items()},
         "dduration_dload_s_per_n": {k: v[1] for k, v in dur.items()},

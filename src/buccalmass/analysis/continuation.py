@@ -108,11 +108,23 @@ class ContinuationProblem:
 
     @property
     def base(self) -> np.record:
-        """The parameter record of ``params`` [SI]."""
+        """The parameter record of ``params``.
+
+        Returns
+        -------
+        numpy.record
+            [SI].
+        """
         return self._record
 
     def value(self) -> float:
-        """The starting value of the continued parameter [its unit]."""
+        """The starting value of the continued parameter.
+
+        Returns
+        -------
+        float
+            [its unit].
+        """
         if self.parameter == "act_i2":
             return float(self.act_i2)
         if self.parameter == "act_i1i3":
@@ -120,8 +132,20 @@ class ContinuationProblem:
         return float(self.base[self.parameter])
 
     def evaluate(self, lam: float, other: tuple[str, float] | None = None):
-        """(record, Act_I2, Act_I1I3) with the parameter at ``lam`` [its unit] (and ``other`` =
-        (name, value) a second parameter, for fold curves)."""
+        """The model's inputs with the parameter at a value.
+
+        Parameters
+        ----------
+        lam : float
+            The continued parameter's value [its unit].
+        other : tuple, optional
+            (name, value) of a second parameter (fold curves) [its unit].
+
+        Returns
+        -------
+        tuple
+            (parameter record [SI], Act_I2 [-], Act_I1I3 [-]).
+        """
         a2, a13 = float(self.act_i2), float(self.act_i1i3)
         rec = None
         for name, v in ((self.parameter, lam),) + ((other,) if other else ()):
@@ -202,9 +226,29 @@ def pseudo_arclength(G, u0, direction, *, inside, ds=0.01, ds_min=1e-7, ds_max=0
     ``inside(u)`` is False (the point where it left is kept), when the curve closes on itself, or
     after ``max_points``.
 
+    Parameters
+    ----------
+    G : callable
+        G(u) -> (n) residual of the scaled unknowns u (n+1).
+    u0 : array_like
+        A point on the curve (n+1).
+    direction : array_like
+        The direction to start along (n+1).
+    inside : callable
+        ``inside(u) -> bool``: the region to trace in.
+    ds : float
+        First step [-, scaled].
+    ds_min : float
+        Smallest step [-].
+    ds_max : float
+        Largest step [-].
+    max_points : int
+        Largest number of points.
+
     Returns
     -------
     (points, tangents) : arrays (m, n+1)
+        The curve's points and unit tangents [-, scaled].
     """
     u = np.asarray(u0, dtype=float)
     _, J = _jacobian(G, u)
@@ -313,6 +357,22 @@ def locate_fold(prob: ContinuationProblem, branch: str, a, b, *, xtol: float = 1
     [BML] in X and to second order better in lambda.  If g does not change sign over the
     bracket (the turning point is a kink, where g jumps), the point of the bracket where
     |lambda - lambda(a)| is extreme is returned as a ``corner`` fold.
+
+    Parameters
+    ----------
+    prob : ContinuationProblem
+        The continued family.
+    branch : str
+        The hinge branch (``protraction`` or ``retraction``).
+    a, b : tuple
+        (X [BML], value [its unit]) of the two points.
+    xtol : float
+        Tolerance in X [BML].
+
+    Returns
+    -------
+    Fold
+        The fold.
     """
     from scipy.optimize import brentq, minimize_scalar
 
@@ -418,11 +478,29 @@ def continue_equilibria(prob: ContinuationProblem, value_range, *, x_range_bml=D
     that does not reach the starting value, e.g. an isola, is found too); each seed not on a
     curve already traced is continued both ways until it leaves the range.  Exactly-zero
     plateaus of a branch force (the clipped hinge springs at zero activation) are not curves and
-    are not continued.  ``ds`` is the largest step in (X [BML], lambda/scale).
+    are not continued.
+
+    Parameters
+    ----------
+    prob : ContinuationProblem
+        The continued family.
+    value_range : tuple of float
+        (LO, HI) of the parameter [its unit].
+    x_range_bml : tuple of float
+        The range of X traced [BML].
+    ds : float
+        Largest step in (X [BML], lambda/scale) [-].
+    seeds : int
+        Parameter values at which curves are seeded.
+    max_points : int
+        Largest number of points per curve.
+    fold_xtol : float
+        Tolerance of the folds in X [BML].
 
     Returns
     -------
-    list of Branch, with their folds located (:func:`locate_fold`).
+    list of Branch
+        With their folds located (:func:`locate_fold`).
     """
     lo, hi = (float(v) for v in value_range)
     if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
@@ -489,8 +567,23 @@ def _branch_result(prob, branch, pts, tans, fold_xtol) -> Branch:
 
 
 def edge_eigenvalues(prob: ContinuationProblem, branch: Branch, index: int) -> dict:
-    """Eigenvalues [1/s] of the linearised equation of motion at point ``index`` of a branch
-    (:func:`buccalmass.analysis.equilibria.linearise`, full and quasi-static forms)."""
+    """Eigenvalues of the linearised equation of motion at one point of a branch
+    (:func:`buccalmass.analysis.equilibria.linearise`, full and quasi-static forms).
+
+    Parameters
+    ----------
+    prob : ContinuationProblem
+        The continued family.
+    branch : Branch
+        The curve.
+    index : int
+        The point.
+
+    Returns
+    -------
+    dict
+        ``full``, ``quasi_static`` [1/s], ``attracting``.
+    """
     p, a2, a13 = prob.evaluate(float(branch.value[index]))
     x = p.rest_position + branch.x_bml[index] * p.buccal_mass_length
     lin = linearise(x, a2, a13, branch.branch, p)
@@ -524,7 +617,28 @@ def _second_scale(prob, name):
 def continue_fold(prob: ContinuationProblem, fold: Fold, second: str, second_range, *, ds: float = 0.005,
                   max_points: int = 4000) -> FoldCurve:
     """Continue ``fold`` (of ``prob``'s parameter lambda1) in a second parameter ``second`` over
-    ``second_range``: the curve {F_b = 0, dF_b/dX = 0} in (X, lambda1, lambda2), pseudo-arclength."""
+    ``second_range``: the curve {F_b = 0, dF_b/dX = 0} in (X, lambda1, lambda2), pseudo-arclength.
+
+    Parameters
+    ----------
+    prob : ContinuationProblem
+        The continued family (lambda1).
+    fold : Fold
+        The fold to continue.
+    second : str
+        The second parameter's name.
+    second_range : tuple of float
+        (LO, HI) of it [its unit].
+    ds : float
+        Largest step [-, scaled].
+    max_points : int
+        Largest number of points.
+
+    Returns
+    -------
+    FoldCurve
+        The curve.
+    """
     if second == prob.parameter:
         raise InputError(f"fold continuation: the second parameter must differ from {prob.parameter}")
     ContinuationProblem(second, prob.act_i2, prob.act_i1i3, prob.params)  # checks the name
@@ -561,7 +675,26 @@ def continue_fold(prob: ContinuationProblem, fold: Fold, second: str, second_ran
 def fold_curves(prob: ContinuationProblem, value_range, second: str, second_range, *, ds: float = 0.005) -> list[FoldCurve]:
     """Every fold of a one-parameter continuation (:func:`continue_equilibria`) continued in
     ``second``; folds of one curve already traced are skipped.  Corner folds (kinks) are not
-    continued (the fold condition dF/dX = 0 has no solution there)."""
+    continued (the fold condition dF/dX = 0 has no solution there).
+
+    Parameters
+    ----------
+    prob : ContinuationProblem
+        The continued family (lambda1).
+    value_range : tuple of float
+        (LO, HI) of lambda1 [its unit].
+    second : str
+        The second parameter's name.
+    second_range : tuple of float
+        (LO, HI) of it [its unit].
+    ds : float
+        Largest step [-, scaled].
+
+    Returns
+    -------
+    list of FoldCurve
+        One per smooth fold.
+    """
     curves = []
     for br in continue_equilibria(prob, value_range, ds=ds):
         for f in br.folds:
@@ -588,7 +721,22 @@ def _fold_dict(f: Fold) -> dict:
 
 
 def continuation_report(prob: ContinuationProblem, branches: list[Branch], fold_curves_: list[FoldCurve] = ()) -> dict:
-    """Branches, folds and fold curves as JSON-ready data (``buccalmass continue``'s continuation.json)."""
+    """Branches, folds and fold curves as JSON-ready data (``buccalmass continue``'s continuation.json).
+
+    Parameters
+    ----------
+    prob : ContinuationProblem
+        The continued family.
+    branches : list of Branch
+        :func:`continue_equilibria`'s curves.
+    fold_curves_ : list of FoldCurve
+        Fold curves.
+
+    Returns
+    -------
+    dict
+        The report.
+    """
     unit = "1" if prob.parameter in ACTIVATIONS else SPECS[prob.parameter].unit
     return {
         "parameter": prob.parameter,

@@ -30,7 +30,7 @@ import numpy as np
 
 from ..errors import InputError, SolverError
 from .hybrid import HybridLoop
-from .orbit import _cycle, is_stable, periodic_orbit, return_map
+from .orbit import is_stable, make_cycle, periodic_orbit, return_map
 from .responses import behaviour
 
 __all__ = ["continue_cycle", "branch_rows"]
@@ -145,7 +145,7 @@ def _row(prob: _Problem, x, rm, base, s, T_ref) -> dict:
     """One converged point of the branch as a row (with its Cycle for the next point)."""
     lam = float(x[-1])
     loop = prob.loop(lam)
-    cyc = _cycle(loop, rm, prob.section(x, base, lam), float(prob.section(x, base, lam)[0][loop.n - 1]), [0.0])
+    cyc = make_cycle(loop, rm, prob.section(x, base, lam), float(prob.section(x, base, lam)[0][loop.n - 1]), [0.0])
     beh = behaviour(cyc)
     return {"value": lam, "arclength": float(s), "period_s": cyc.period_s,
             "multipliers": [[float(np.real(z)), float(np.imag(z))] for z in cyc.multipliers],

@@ -135,11 +135,23 @@ class Mode:
     pin13: bool
 
     def copy(self) -> "Mode":
-        """An independent copy."""
+        """An independent copy.
+
+        Returns
+        -------
+        Mode
+            The copy.
+        """
         return Mode(self.comp_state.copy(), self.neurons.copy(), self.mech, self.pin2, self.pin13)
 
     def key(self) -> tuple:
-        """The controller's part of the mode, hashable (comparators, neurons)."""
+        """The controller's part of the mode, hashable.
+
+        Returns
+        -------
+        tuple
+            (comparator states, neurons) as bytes.
+        """
         return (self.comp_state.tobytes(), self.neurons.tobytes())
 
 
@@ -235,15 +247,43 @@ class HybridLoop:
     # ---------------------------------------------------------------- pieces
 
     def state_names(self) -> list[str]:
-        """Names of the physical continuous state (units: :data:`STATE_UNITS`, clocks [s])."""
+        """Names of the physical continuous state.
+
+        Returns
+        -------
+        list of str
+            One per component (units: :data:`STATE_UNITS`, then the clocks [s]).
+        """
         return list(STATE_NAMES) + [f"clock_{self.cc.neuron_names[k]}_s" for k in self.clock_neurons]
 
     def attached(self, mode: Mode) -> bool:
-        """Whether a seaweed is held (its reserved neuron is on) in ``mode``."""
+        """Whether a seaweed is held (its reserved neuron is on).
+
+        Parameters
+        ----------
+        mode : Mode
+            The discrete state.
+
+        Returns
+        -------
+        bool
+            True if held.
+        """
         return self.cc.load_neuron >= 0 and mode.neurons[self.cc.load_neuron] == 1
 
     def drive(self, mode: Mode):
-        """(I2 [Hz], I1/I3 [Hz], grasp command [-]) of ``mode``'s neurons."""
+        """The motor outputs of the mode's neurons.
+
+        Parameters
+        ----------
+        mode : Mode
+            The discrete state.
+
+        Returns
+        -------
+        tuple of float
+            (I2 [Hz], I1/I3 [Hz], grasp command [-]).
+        """
         return motor_outputs(mode.neurons, self.cc.motor)
 
     def args(self, mode: Mode) -> tuple:
@@ -378,7 +418,20 @@ class HybridLoop:
         return branch_forces(np.asarray(u, float), self.args(mode))
 
     def mech_mode(self, u, mode: Mode) -> int:
-        """The hinge's mode at u by the engine's Filippov rule (PROTRACT, STICK or RETRACT)."""
+        """The hinge's mode at u by the engine's Filippov rule.
+
+        Parameters
+        ----------
+        u : array_like
+            The continuous state [SI].
+        mode : Mode
+            The discrete state (its neurons: the load held or not).
+
+        Returns
+        -------
+        int
+            PROTRACT, STICK or RETRACT.
+        """
         fp, fm = self.branch_forces(u, mode)
         protract, retract = fp > 0.0, fm < 0.0
         if protract and retract:
@@ -387,7 +440,15 @@ class HybridLoop:
         return PROTRACT if protract else (RETRACT if retract else STICK)
 
     def set_bounds(self, u, mode: Mode) -> None:
-        """Whether each activation sits on its lower bound with the drive pushing it down."""
+        """Set in ``mode`` whether each activation sits on its lower bound with the drive pushing it down.
+
+        Parameters
+        ----------
+        u : array_like
+            The continuous state [SI].
+        mode : Mode
+            The discrete state, updated.
+        """
         f2, f13, _ = self.drive(mode)
         u2, u13 = activation_inputs(f2, f13, self.p)
         beta = self.p.activation_beta
@@ -395,10 +456,28 @@ class HybridLoop:
         mode.pin13 = bool(u[2] <= self.floor13 + 1e-12 and u13 - (beta + (1 - beta) * u13) * u[2] <= 0.0)
 
     def settle(self, t, u, mode: Mode, last_change) -> tuple[np.ndarray, list]:
-        """The controller's update at an event (:func:`buccalmass.control.kernel`'s rule:
-        comparators with a positive switching function flip, neurons update synchronously, repeat),
-        then the clocks of changed neurons reset and the hinge's mode and the bounds are set.
-        Returns (state after the reset, [(neuron index, value), ...])."""
+        """The controller's update at an event, then the resets and the new mechanical mode.
+
+        :mod:`buccalmass.control.kernel`'s rule: comparators with a positive switching function
+        flip, neurons update synchronously, repeat; then the clocks of changed neurons reset and
+        the hinge's mode and the bounds are set.
+
+        Parameters
+        ----------
+        t : float
+            Time [s].
+        u : array_like
+            The continuous state [SI].
+        mode : Mode
+            The discrete state, updated.
+        last_change : ndarray
+            Time of each neuron's last change [s], updated.
+
+        Returns
+        -------
+        tuple
+            (state after the reset [SI], [(neuron index, value), ...]).
+        """
         u = np.asarray(u, float).copy()
         changes = []
         for _ in range(MAX_SWEEPS):
@@ -446,7 +525,20 @@ class HybridLoop:
         return out
 
     def event_kind(self, j: int, mode: Mode) -> str:
-        """A name for switching function ``j`` of ``mode``."""
+        """A name for a switching function.
+
+        Parameters
+        ----------
+        j : int
+            Its index (:meth:`switching_functions`).
+        mode : Mode
+            The discrete state.
+
+        Returns
+        -------
+        str
+            ``comparator:NAME``, ``hinge:A->B`` or ``bound:a_i2`` / ``bound:a_i1i3``.
+        """
         n_c = self.cc.comp_signal.size
         if j < n_c:
             return f"comparator:{self.comp_names[j]}"
@@ -459,7 +551,18 @@ class HybridLoop:
     # ---------------------------------------------------------------- integration
 
     def start(self, magnitude: float | None = None):
-        """The engine's initial state (at rest, grasp open) settled at t = 0: (u, mode, last_change)."""
+        """The engine's initial state (at rest, grasp open), the controller settled at t = 0.
+
+        Parameters
+        ----------
+        magnitude : float, optional
+            The load's magnitude [N] (default the loop's).
+
+        Returns
+        -------
+        tuple
+            (u [SI], Mode, last change of each neuron [s]).
+        """
         y = initial_state(self.p)  # the engine's start: at rest, activations at their bounds; the grasp open (g = 0)
         u = np.zeros(self.n)
         u[:4] = y[[0, 2, 3, 4]]

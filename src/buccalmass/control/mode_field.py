@@ -197,7 +197,8 @@ def mode_field(u, fargs, out):
 
 @njit(cache=True)
 def mode_field_jacobian(u, fargs, steps, f0, jac):
-    """The field and its Jacobian by central differences, into ``f0`` and ``jac``.
+    """The field and its Jacobian by central differences, into ``f0`` and ``jac`` (the clocks'
+    columns are 0: no rate depends on a clock).
 
     Parameters
     ----------
@@ -213,11 +214,16 @@ def mode_field_jacobian(u, fargs, steps, f0, jac):
         Output: d(du/dt)/du (n x n) [1/s in state units].
     """
     n = u.size
+    n_clk = fargs[1]
     mode_field(u, fargs, f0)
     up = u.copy()
     fp = np.empty(n)
     fm = np.empty(n)
     for j in range(n):
+        if 5 <= j < 5 + n_clk:  # the field does not depend on the clocks (c' = 1)
+            for i in range(n):
+                jac[i, j] = 0.0
+            continue
         h = steps[j]
         up[j] = u[j] + h
         mode_field(up, fargs, fp)

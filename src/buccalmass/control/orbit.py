@@ -21,7 +21,7 @@ from .logic import motor_outputs, update_neurons
 from .mode_field import STICK
 from .spec import LOAD_RAMP, LOAD_SEAWEED, compile_controller
 
-__all__ = ["Cycle", "is_stable", "nontrivial_multipliers", "periodic_orbit", "return_map", "engine_transient", "i2_onset", "TRANSIENT_RTOL"]
+__all__ = ["Cycle", "make_cycle", "is_stable", "nontrivial_multipliers", "periodic_orbit", "return_map", "engine_transient", "i2_onset", "TRANSIENT_RTOL"]
 
 #: Relative tolerance of the transient that gives the shooting its first guess [-] (Newton then
 #: works at the loop's tolerance).
@@ -96,7 +96,18 @@ def is_stable(multipliers) -> bool:
 
 
 def i2_onset(loop: HybridLoop):
-    """A predicate: the event is a comparator crossing at which the I2 drive rises from 0."""
+    """The section's test: an event is a comparator crossing at which the I2 drive rises from 0.
+
+    Parameters
+    ----------
+    loop : HybridLoop
+        The closed loop (its motor map).
+
+    Returns
+    -------
+    callable
+        ``is_onset(event) -> bool``.
+    """
     def is_onset(ev: Event) -> bool:
         return ev.drive_after[0] > 0 and motor_outputs(ev.mode_before.neurons, loop.cc.motor)[0] == 0 and ev.kind.startswith("comparator:")
     return is_onset
@@ -105,17 +116,33 @@ def i2_onset(loop: HybridLoop):
 def engine_transient(loop: HybridLoop, magnitude: float, cycles: int, t_max: float):
     """The loop's transient from rest run by the compiled engine (:func:`buccalmass.control.simulate_closed_loop`).
 
-    Runs ``t_max`` [s] at the loop's tolerance (the compiled engine takes ~0.05 s for 100 s: as
-    many cycles as fit, so that the start is as close to the cycle as the slowest transient
-    allows), needs more than ``cycles`` onsets of I2's drive in that time, then runs again to the
-    midpoint t_e [s] between the last onset and the neuron change before it (no event at t_e).
-    The mode at t_e is rebuilt from the engine's state and event log: the neurons and their last changes from the log, the hinge's mode and
+    Runs ``t_max`` at the loop's tolerance (as many cycles as fit, so that the start is as close
+    to the cycle as the slowest transient allows), needs more than ``cycles`` onsets of I2's
+    drive in that time, then runs again to the midpoint t_e between the last onset and the
+    neuron change before it (no event at t_e).  The mode at t_e is rebuilt from the engine's
+    state and event log: the neurons and their last changes from the log, the hinge's mode and
     the bounds from the state (:meth:`HybridLoop.mech_mode`, :meth:`HybridLoop.set_bounds`), each
-    comparator's state from its signal where that is past one threshold, and, where the signal is
-    between its two thresholds (hysteresis), the one assignment with which the controller's
-    neurons are a fixed point.  Returns (t_e, u, mode, last_change) or None when the engine
-    finds fewer cycles or the comparators are not determined (the caller then integrates the
-    transient itself).
+    comparator's state from its signal where that is past one threshold, and, where the signal
+    is between its two thresholds (hysteresis), the one assignment with which the controller's
+    neurons are a fixed point.
+
+    Parameters
+    ----------
+    loop : HybridLoop
+        The closed loop.
+    magnitude : float
+        The load's magnitude [N].
+    cycles : int
+        Onsets of I2's drive needed.
+    t_max : float
+        Duration of the engine's run [s].
+
+    Returns
+    -------
+    tuple or None
+        (t_e [s], u [SI], Mode, last change of each neuron [s]); None when the engine finds
+        fewer cycles or the comparators are not determined (the caller then integrates the
+        transient itself).
     """
     from ..params import record_array
     from .cycles import i2_onsets_from_events
@@ -327,11 +354,30 @@ def periodic_orbit(loop: HybridLoop, *, magnitude: float | None = None, transien
             break
     if history[-1] > max(tol, 1e-8):
         raise SolverError(f"cycle ({loop.controller.name}): shooting did not converge (residual {history[-1]:.2g} after {it} Newton steps)")
-    return _cycle(loop, rm, (u0, mode0, lc0, t_start, section_kind, key0), mag, history)
+    return make_cycle(loop, rm, (u0, mode0, lc0, t_start, section_kind, key0), mag, history)
 
 
-def _cycle(loop: HybridLoop, rm: dict, section: tuple, mag: float, history: list) -> Cycle:
-    """The :class:`Cycle` of a converged return map ``rm`` from ``section``."""
+def make_cycle(loop: HybridLoop, rm: dict, section: tuple, mag: float, history: list) -> Cycle:
+    """The :class:`Cycle` of a converged return map.
+
+    Parameters
+    ----------
+    loop : HybridLoop
+        The closed loop.
+    rm : dict
+        :func:`return_map`'s result at the fixed point.
+    section : tuple
+        The section state it started from (:func:`return_map`).
+    mag : float
+        The load's magnitude [N].
+    history : list of float
+        Newton's residuals [-, scaled].
+
+    Returns
+    -------
+    Cycle
+        The orbit.
+    """
     u0, mode0, lc0, t_start, section_kind, key0 = section
     m = loop.n_phys
     out = rm["run"]

@@ -26,9 +26,20 @@ __all__ = ["period_sensitivity", "durations", "orbit_samples", "behaviour", "pha
 
 
 def period_sensitivity(cyc: Cycle) -> dict:
-    """The linear response of the cycle to its load magnitude eps [N] (augmented variational
-    equations, eps' = 0): the shift of the fixed point dU0/deps, the period's dT/deps [s/N] and
-    every event time's dt_k/deps [s/N] (the local timing response, lTRC, per event)."""
+    """The linear response of the cycle to its load's magnitude eps (the variational equations
+    with eps a state, eps' = 0): the local timing response (lTRC) of every event.
+
+    Parameters
+    ----------
+    cyc : Cycle
+        The orbit.
+
+    Returns
+    -------
+    dict
+        ``du0_deps`` (the fixed point's shift, n) [state units per N], ``dtimes_deps`` (each
+        event time's dt_k/deps) [s/N], ``dperiod_deps`` (dT/deps) [s/N].
+    """
     loop = cyc.loop
     n, m = loop.n, loop.n_phys
     DP = cyc.return_jacobian
@@ -44,9 +55,22 @@ def period_sensitivity(cyc: Cycle) -> dict:
 
 
 def durations(cyc: Cycle, dtimes=None) -> dict:
-    """Durations of one cycle [s] (and their derivatives if ``dtimes`` = dt_k/deps [s/N] given):
-    ``period_s``; ``i2_burst_s`` (I2's drive on), ``i1i3_burst_s`` (I1/I3's drive on),
-    ``inward_movement_s`` (the hinge retracting, V < 0), ``outward_movement_s`` (V > 0)."""
+    """Durations of the phases of one cycle and their derivatives in the load's magnitude.
+
+    Parameters
+    ----------
+    cyc : Cycle
+        The orbit.
+    dtimes : array_like, optional
+        dt_k/deps of its events [s/N] (:func:`period_sensitivity`); zeros if not given.
+
+    Returns
+    -------
+    dict
+        {name: (duration [s], d duration / d eps [s/N])} for ``period_s``, ``i2_burst_s`` (I2's
+        drive on), ``i1i3_burst_s`` (I1/I3's drive on), ``inward_movement_s`` (the hinge
+        retracting, V < 0), ``outward_movement_s`` (V > 0).
+    """
     loop = cyc.loop
     t0 = cyc.extras["t_start"]
     ev = cyc.events
@@ -246,7 +270,22 @@ def shape_response(cyc: Cycle, samples: dict, sens: dict) -> np.ndarray:
 
 
 def cycle_report(cyc: Cycle, *, with_prc: bool = True, n_samples: int = 200) -> dict:
-    """The cycle as JSON-ready data (``buccalmass cycle``'s cycle.json)."""
+    """The cycle as JSON-ready data (``buccalmass cycle``'s cycle.json; docs/cycles.md, "Outputs").
+
+    Parameters
+    ----------
+    cyc : Cycle
+        The orbit.
+    with_prc : bool
+        Include the phase response and the shape response.
+    n_samples : int
+        Phases of the phase response.
+
+    Returns
+    -------
+    dict
+        The report.
+    """
     loop = cyc.loop
     sens = period_sensitivity(cyc)
     dur = durations(cyc, sens["dtimes_deps"])
@@ -301,12 +340,29 @@ GILL_CHIEL_2020 = {
 def loaded_swallow_response(controller, load="seaweed", params=None, *, rtol: float = 1e-10) -> dict:
     """The model's linear and full responses to a load, against Gill & Chiel 2020's loaded swallows.
 
-    The load family is ``load`` (default the tethered, unbreakable seaweed) with its magnitude
-    eps (its grasp force for a seaweed) from 0 (unloaded) to the load's own value.  *Linear*:
-    (dD/deps at eps = 0) x eps / D for each duration D (:func:`period_sensitivity`,
-    :func:`durations`); *full*: the cycle shot again at the load's value, (D_loaded - D) / D.
-    Returns {metric: {"unloaded_s", "loaded_s", "linear", "full", "animals_mean", "animals_sem",
-    "full_within_1_sem", "full_within_2_sem"}} and the magnitude used."""
+    The load family is ``load`` with its magnitude eps (its grasp force for a seaweed) from 0
+    (unloaded) to the load's own value.  *Linear*: (dD/deps at eps = 0) x eps / D for each
+    duration D (:func:`period_sensitivity`, :func:`durations`); *full*: the cycle shot again at
+    the load's value, (D_loaded - D) / D.
+
+    Parameters
+    ----------
+    controller : str or Controller
+        The closed loop's controller.
+    load : str or Load
+        The load (default the tethered, unbreakable seaweed).
+    params : Parameters, optional
+        Model parameters.
+    rtol : float
+        Relative tolerance [-].
+
+    Returns
+    -------
+    dict
+        ``controller``, ``load``, ``magnitude_n`` [N] and ``metrics``: {metric: {"unloaded_s",
+        "loaded_s" [s], "linear", "full" [-], "animals_mean", "animals_sem" [-],
+        "full_within_1_sem", "full_within_2_sem"}}.
+    """
     free = HybridLoop(controller, params, load=load, load_n=0.0, rtol=rtol)
     c0 = periodic_orbit(free)
     sens = period_sensitivity(c0)

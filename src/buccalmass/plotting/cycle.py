@@ -44,33 +44,53 @@ def plot_cycle(report: dict) -> Figure:
 
 
 def plot_branch(rows: list, parameter: str, unit: str = "") -> Figure:
-    """Period and multiplier moduli along a continuation of the cycle; behaviour changes and lost
-    cycles marked."""
+    """Period and multiplier moduli along a continuation of the cycle, in arclength order.
+
+    Parameters
+    ----------
+    rows : list of dict
+        :func:`buccalmass.control.floquet.continue_cycle`'s rows.
+    parameter : str
+        The continued parameter's name.
+    unit : str
+        Its unit.
+
+    Returns
+    -------
+    Figure
+        Period (points coloured by behaviour, the branch solid where stable, dashed where not)
+        and the nontrivial multipliers' moduli; folds, behaviour and stability changes and a lost
+        cycle marked.
+    """
     fig = Figure(figsize=(7, 5.5))
     ax1, ax2 = fig.subplots(2, 1, sharex=True)
-    v = np.array([r["value"] for r in rows])
-    T = np.array([r["period_s"] for r in rows], dtype=float)
-    colors = {"bite": "C3", "swallow": "C0"}
+    ok = [r for r in rows if r["status"] == "ok"]
+    T = np.array([r["period_s"] for r in ok], dtype=float)
+    colors = {"bite": "C3", "swallow": "C0", "rejection": "C2"}
+    for a, b in zip(ok, ok[1:]):
+        ax1.plot([a["value"], b["value"]], [a["period_s"], b["period_s"]], "-" if b["stable"] else "--", color="0.4", lw=1)
+    for r in ok:
+        ax1.plot(r["value"], r["period_s"], "o", ms=4, color=colors.get(r["behaviour"], "k"))
+        mu = np.array([complex(*m) for m in r["multipliers"]])
+        if mu.size:
+            mods = np.abs(np.delete(mu, int(np.argmin(np.abs(mu - 1.0)))))
+            ax2.plot([r["value"]] * mods.size, mods, ".", color="k", ms=4)
     for r in rows:
-        if r["status"] == "ok":
-            ax1.plot(r["value"], r["period_s"], "o", ms=4, color=colors.get(r["behaviour"], "k"))
-            mods = sorted((abs(complex(*m)) for m in r["multipliers"]), reverse=True)[1:]
-            ax2.plot([r["value"]] * len(mods), mods, ".", color="k", ms=4)
-        else:
-            ax1.plot(r["value"], np.nanmin(T) if np.isfinite(T).any() else 0, "x", color="k")
+        if r["status"] != "ok":
+            ax1.plot(r["value"], np.nanmin(T) if T.size else 0, "x", color="k")
         if "change" in r:
             for ax in (ax1, ax2):
-                ax.axvline(r["value"], color="0.5", ls=":", lw=1)
-            ax1.annotate(r["change"], (r["value"], np.nanmax(T) if np.isfinite(T).any() else 1), fontsize=7, rotation=90, va="top")
-    ax1.plot([], [], "o", color="C0", label="swallow")
-    ax1.plot([], [], "o", color="C3", label="bite")
+                ax.axvline(r.get("fold_value", r["value"]), color="0.5", ls=":", lw=1)
+            ax1.annotate(r["change"], (r["value"], np.nanmax(T) if T.size else 1), fontsize=7, rotation=90, va="top")
+    for name, c in colors.items():
+        ax1.plot([], [], "o", color=c, label=name)
     ax1.plot([], [], "o", color="k", label="several feeding cycles per period (e.g. bite+swallow)")
     ax1.plot([], [], "x", color="k", label="no cycle")
+    ax1.plot([], [], "--", color="0.4", label="unstable")
     ax1.legend(fontsize=7)
     ax1.set_ylabel("period [s]")
     ax2.axhline(1.0, color="0.6", lw=0.8)
     ax2.set_ylabel("|multipliers| (trivial one left out)")
     ax2.set_xlabel(f"{parameter} [{unit}]" if unit else parameter)
     fig.tight_layout()
-    _ = v
     return fig

@@ -243,6 +243,22 @@ def test_cli_cycle_writes_json_and_figure(tmp_path, capsys):
     assert "period" in stdout
 
 
+def test_cli_cycle_continued_in_the_load_writes_the_branch(tmp_path, capsys):
+    """--continue load: branch.json's rows start at the first value and stay in the range, every
+    point a stable swallow (the reduced swallow's dT/dload is smooth over 0-20 mN: measured), and
+    branch.png is written beside cycle.json, cycle.png (one atomic folder)."""
+    out = tmp_path / "br"
+    code, stdout, err = run_cli(["cycle", "--controller", "reduced-swallow", "--out", str(out), "--prc-samples", "10",
+                                 "--continue", "load", "--values", "0:0.02:3"], capsys)
+    assert code == 0, err
+    branch = json.loads((out / "branch.json").read_text())
+    rows = branch["rows"]
+    assert branch["parameter"] == "load" and rows[0]["value"] == 0.0
+    assert all(r["status"] == "ok" and r["stable"] and r["behaviour"] == "swallow" for r in rows)
+    assert all(0.0 <= r["value"] <= 0.02 + 0.011 for r in rows)  # the last point may step past HI by at most one step
+    assert sorted(p.name for p in out.iterdir()) == ["branch.json", "branch.png", "cycle.json", "cycle.png"]
+
+
 def test_cli_cycle_bad_controller_is_one_line_and_writes_nothing(tmp_path, capsys):
     out = tmp_path / "cyc"
     code, _, err = run_cli(["cycle", "--controller", "reduced-swalow", "--out", str(out)], capsys)

@@ -4,7 +4,6 @@ continued in a threshold or the load magnitude."""
 
 from __future__ import annotations
 
-import json
 import math
 from pathlib import Path
 from typing import List, Optional
@@ -48,15 +47,15 @@ def cycle_command(
     out: Path = typer.Option(..., "--out", help="Folder for cycle.json, cycle.png (and branch.json, branch.png with --continue)."),
     load: Optional[str] = typer.Option(None, "--load", help="A load (seaweed or a TOML file; unbreakable), or a number: a static load F x g [N]."),
     threshold: Optional[List[str]] = typer.Option(None, "--threshold", help="A comparator's threshold: NAME=VALUE [signal units] (repeatable)."),
-    continue_in: Optional[str] = typer.Option(None, "--continue", help="Continue the cycle in a comparator's threshold (its name) or 'load' [N]."),
-    values: Optional[str] = typer.Option(None, "--values", help="LO:HI:N: N values from LO to HI of the --continue parameter, in its unit (the comparator's signal unit; newtons for load)."),
+    continue_in: Optional[str] = typer.Option(None, "--continue", help="Continue the cycle (pseudo-arclength: through folds) in a comparator's threshold (its name) or 'load' [N]."),
+    values: Optional[str] = typer.Option(None, "--values", help="LO:HI:N: the --continue parameter's range, from LO to HI, in its unit (the comparator's signal unit; newtons for load); pseudo-arclength steps at most (HI-LO)/(N-1)."),
     prc_samples: int = typer.Option(200, "--prc-samples", help="Number of phases at which the phase response curve is given [-]."),
     rtol: float = typer.Option(1e-10, "--rtol", help="Relative tolerance of the integration [-], 1e-12 to 1e-6."),
     set_values: Optional[List[str]] = typer.Option(None, "--set", help="Change a parameter: NAME=VALUE (SI units)."),
 ) -> None:
     """The closed-loop cycle: period, Floquet multipliers, phase response, response to load."""
     from ..control.floquet import HybridLoop, continue_cycle, cycle_report, periodic_orbit
-    from ..io import atomic_directory, atomic_path, check_writable
+    from ..io import check_writable, write_json_and_figures
     from ..plotting.cycle import plot_branch, plot_cycle
     from ..provenance import provenance
 
@@ -90,18 +89,11 @@ def cycle_command(
             rows = continue_cycle(controller, grid, parameter=continue_in, params=params, load=load_obj, load_n=load_n,
                                   thresholds=thresholds, rtol=rtol)
     report["provenance"] = provenance(params)
-    figure = plot_cycle(report)
-    with atomic_directory(out) as folder:
-        with atomic_path(folder / "cycle.json") as tmp:
-            tmp.write_text(json.dumps(report, indent=1, default=str))
-        with atomic_path(folder / "cycle.png") as tmp:
-            figure.savefig(tmp, format="png", dpi=110)
-        if rows is not None:
-            unit = "N" if continue_in == "load" else ""
-            with atomic_path(folder / "branch.json") as tmp:
-                tmp.write_text(json.dumps({"parameter": continue_in, "rows": rows}, indent=1, default=str))
-            with atomic_path(folder / "branch.png") as tmp:
-                plot_branch(rows, continue_in, unit).savefig(tmp, format="png", dpi=110)
+    documents, figures = {"cycle.json": report}, {"cycle.png": plot_cycle(report)}
+    if rows is not None:
+        documents["branch.json"] = {"parameter": continue_in, "rows": rows}
+        figures["branch.png"] = plot_branch(rows, continue_in, "N" if continue_in == "load" else "")
+    write_json_and_figures(out, documents, figures)
     mods = ", ".join(f"{m:.4g}" for m in report["multiplier_moduli"])
     extra = ", branch.json, branch.png" if rows is not None else ""
     typer.echo(f"{out}/: cycle.json, cycle.png{extra}; period {report['period_s']:.9g} s ({report['behaviour']}), "

@@ -75,9 +75,6 @@ PENDING = {
     "__init__.py",
     "control/kernel.py",
     "control/run.py",
-    # i26-cycle
-    "control/floquet.py",
-    "analysis/continuation.py",
 }
 
 

@@ -178,11 +178,24 @@ class Event:
 class HybridLoop:
     """A controller (+ load) on the model as a hybrid system (module docstring).
 
-    ``controller``: a Controller or name/TOML; ``load``: a Load, name/TOML, or None (then the
-    load family is a static force eps x g, the Chiel lab's kinetic-model load with its ramp
-    complete, at magnitude ``load_n`` [N]); ``thresholds``: comparator values
-    {name: value} [signal units].  The load's magnitude eps [N] is ``force_n`` of a ramp
-    (held, ramp complete) or ``grasp_force_n`` of a seaweed.
+    The load's magnitude eps [N] is ``force_n`` of a ramp (held, ramp complete) or
+    ``grasp_force_n`` of a seaweed.
+
+    Parameters
+    ----------
+    controller : Controller or str
+        A Controller, or a built-in controller's name or a TOML file.
+    params : Parameters, optional
+        The model's parameters (SI units); the defaults when None.
+    load : Load or str, optional
+        A Load, or a built-in load's name or a TOML file; None gives the static force eps x g
+        (the Chiel lab's kinetic-model load with its ramp complete) at magnitude ``load_n``.
+    load_n : float, optional
+        The static load's magnitude [N] when ``load`` is None.
+    thresholds : dict, optional
+        Comparator values {name: value} [the signal's unit], one value each.
+    rtol : float
+        Relative tolerance of the integrations [-].
     """
 
     def __init__(self, controller, params: Parameters | None = None, *, load=None, load_n: float | None = None,

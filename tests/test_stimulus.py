@@ -20,6 +20,10 @@ def test_pulses_overlap_and_format():
         parse_pulses("i3=20@0-5")
     with pytest.raises(InputError, match="start < end"):
         parse_pulses("i2=20@5-1")
+    with pytest.raises(InputError, match="pulse 2 is empty"):
+        parse_pulses("i2=20@0-5;;i1i3=20@3-8")
+    with pytest.raises(InputError, match="cannot read"):
+        parse_pulses("i2=20@0-{end}")  # placeholders belong to a sweep's template only
 
 
 @pytest.mark.parametrize(

@@ -282,6 +282,8 @@ def test_members_agree_with_single_simulate_runs(reference, tmp_path):
         ("stimulus = 'i2=20@0-5'\n[design]\nn=2\n[factors]\nno_such=[1, 2]", "unknown parameter 'no_such'"),
         ("stimulus = 'i2=20@0-5'\n[design]\nn=2\n[factors]\ni2_max_force=[0.1, 200]", "i2_max_force must be <= 100"),
         ("stimulus = 'i2=20@0-5'\n[design]\nn=2\n[factors]\n", "[factors] is empty"),
+        # the --pulses grammar: an empty pulse is refused when the spec is read, naming the key
+        ("stimulus = 'i2=20@0-5;;i1i3=20@{on}-8'\n[design]\nn=2\n[factors]\non=[1, 2]", "stimulus: pulse 2 is empty"),
     ],
 )
 def test_bad_spec_exits_2_and_writes_nothing(tmp_path, capsys, text, message):

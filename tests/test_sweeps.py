@@ -107,6 +107,12 @@ BAD = [
     ('stimulus = "i2=20@0-5"\n[design]\nn=2\n[set]\ni2_max_force=0.3\n[factors]\ni2_max_force=[0.1, 0.2]', "also fixed in [set]"),
     ('stimulus = "i2=20@0-5"\n[design]\nn=2\n[factors]\ni2_max_force={values=[]}', "non-empty list"),
     ("stimulus = 'i2=20@0-5'\n[design\n", "not valid TOML"),
+    # the template is read by the --pulses grammar (buccalmass.stimulus.pulse_fields): what it does not define is refused here
+    ('stimulus = "i2=20@0-5;;i1i3=20@{on}-8.5"\n[design]\nn=2\n[factors]\non=[1, 2]', "s.toml: stimulus: pulse 2 is empty"),
+    ('stimulus = "i2=20@0-5;"\n[design]\nn=2\n[factors]\ni2_max_force=[0.1, 0.2]', "s.toml: stimulus: pulse 2 is empty"),
+    ('stimulus = "i2=20@0-{e"\n[design]\nn=2\n[factors]\ni2_max_force=[0.1, 0.2]', "s.toml: stimulus: cannot read 'i2=20@0-{e'"),
+    ('stimulus = "i2=-20@0-5"\n[design]\nn=2\n[factors]\ni2_max_force=[0.1, 0.2]', "s.toml: stimulus: cannot read"),
+    ('stimulus = " "\n[design]\nn=2\n[factors]\ni2_max_force=[0.1, 0.2]', "s.toml: stimulus: empty"),
 ]
 
 
@@ -187,6 +193,15 @@ def test_design_check_names_the_bad_member():
     with pytest.raises(InputError, match=r"member 1 \(e=2.5, s=2\): pulse i2: pulses overlap"):
         template.check(values, 3, "s.toml")
     template.check({"e": values["e"][[0, 2]], "s": values["s"][[0, 2]]}, 2, "s.toml")  # the others are fine
+
+
+def test_a_template_outside_the_pulse_grammar_is_refused_not_skipped():
+    from buccalmass.sweeps.members import PulseTemplate
+
+    assert PulseTemplate.parse(" i2 = 20 @ 0 - {e} ").pulses == (("i2", 20.0, 0.0, "e"),)
+    for bad in ("i2=20@0-5;;i2=10@6-8", "i2=20@0-5 i2=10@6-8", "i3=20@0-5"):
+        with pytest.raises(InputError, match="^s.toml: stimulus: "):
+            PulseTemplate.parse(bad, "s.toml: stimulus")
 
 
 def test_out_is_checked_before_any_work(tmp_path):

@@ -29,7 +29,7 @@ import numpy as np
 
 from .errors import InputError
 
-__all__ = ["Stimulus", "read_stimulus_csv", "parse_pulses", "square_pulses"]
+__all__ = ["Stimulus", "read_stimulus_csv", "parse_pulses", "pulse_fields", "square_pulses"]
 
 STIMULUS_COLUMNS = ("time_s", "i2_hz", "i1i3_hz")
 
@@ -206,21 +206,80 @@ def square_pulses(
 #: A number of the pulse form: digits with an optional decimal point and exponent (no sign,
 #: no ``inf``/``nan``, no ``_`` separators: Python's :func:`float` accepts those, the form does not).
 _NUMBER = r"(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?"
-_PULSE = re.compile(rf"^\s*(?P<m>i2|i1i3)\s*=\s*(?P<f>{_NUMBER})\s*@\s*(?P<a>{_NUMBER})\s*-\s*(?P<b>{_NUMBER})\s*$")
+#: A ``{name}`` placeholder in a sweep's stimulus template (a Python identifier in braces).
+_PLACEHOLDER = r"\{[A-Za-z_][A-Za-z0-9_]*\}"
+
+
+def _pulse_pattern(field: str) -> re.Pattern:
+    return re.compile(rf"^\s*(?P<m>i2|i1i3)\s*=\s*(?P<f>{field})\s*@\s*(?P<a>{field})\s*-\s*(?P<b>{field})\s*$")
+
+
+_PULSE = _pulse_pattern(_NUMBER)
+_TEMPLATE_PULSE = _pulse_pattern(rf"{_NUMBER}|{_PLACEHOLDER}")
 _EXAMPLE = "'i2=20@0-5;i1i3=20@3-8.5'"
+_TEMPLATE_EXAMPLE = "'i2=20@0-5;i1i3=20@{onset_s}-8.5'"
 
 
-def parse_pulses(text: str) -> Stimulus:
-    """Parse the inline pulse form ``"i2=20@0-5;i1i3=20@3-8.5"``.
+def pulse_fields(text: str, *, placeholders: bool = False, what: str = "pulses") -> list[tuple[str, float | str, float | str, float | str]]:
+    """Read the inline pulse form into its pulses' fields, refusing what the grammar does not define.
 
     The grammar, and nothing else::
 
         pulses := pulse (";" pulse)*
-        pulse  := muscle "=" number "@" number "-" number      (frequency [Hz] @ start [s] - end [s])
+        pulse  := muscle "=" field "@" field "-" field      (frequency [Hz] @ start [s] - end [s])
         muscle := "i2" | "i1i3"
+        field  := number                  (with placeholders: number | "{" identifier "}")
         number := digits with an optional "." and exponent (e.g. 20, 0.5, 2.5e-1); no sign
 
-    Spaces around the parts are allowed; an empty pulse (``;;``, a leading or trailing ``;``) is not.
+    Spaces around the parts are allowed; an empty pulse (``;;``, a leading or trailing ``;``) is
+    not.  The one reader of the form: :func:`parse_pulses` and a sweep's stimulus template
+    (:mod:`buccalmass.sweeps.spec`) both use it.
+
+    Parameters
+    ----------
+    text : str
+        The pulses.
+    placeholders : bool
+        Also accept ``{name}`` placeholders for any number (a sweep's template).
+    what : str
+        Start of an error message (what is being read, e.g. the spec file and its key).
+
+    Returns
+    -------
+    list of (str, float or str, float or str, float or str)
+        Per pulse, in order: the muscle (``"i2"`` or ``"i1i3"``), frequency [Hz], start [s] and
+        end [s]; each field a number or, with ``placeholders``, a placeholder's name.
+
+    Raises
+    ------
+    InputError
+        One line naming the pulse that the grammar does not define.
+
+    Examples
+    --------
+    >>> pulse_fields("i2=20@0-{end_s}", placeholders=True)
+    [('i2', 20.0, 0.0, 'end_s')]
+    """
+    pattern, example = (_TEMPLATE_PULSE, _TEMPLATE_EXAMPLE) if placeholders else (_PULSE, _EXAMPLE)
+    numbers = "plain non-negative numbers or {name} placeholders" if placeholders else "plain non-negative numbers"
+    if not text.strip():
+        raise InputError(f"{what}: empty; expected e.g. {example}")
+    out = []
+    for k, part in enumerate(text.split(";"), 1):
+        if not part.strip():
+            raise InputError(f"{what}: pulse {k} is empty (';;' or a ';' at an end); separate pulses by one ';', e.g. {example}")
+        m = pattern.match(part)
+        if not m:
+            raise InputError(
+                f"{what}: cannot read {part.strip()!r}; expected MUSCLE=HZ@START-END with MUSCLE i2 or i1i3 and "
+                f"{numbers}, e.g. {example}"
+            )
+        out.append((m["m"], *(m[g][1:-1] if m[g].startswith("{") else float(m[g]) for g in "fab")))
+    return out
+
+
+def parse_pulses(text: str) -> Stimulus:
+    """Parse the inline pulse form ``"i2=20@0-5;i1i3=20@3-8.5"`` (grammar: :func:`pulse_fields`).
 
     Parameters
     ----------
@@ -238,18 +297,8 @@ def parse_pulses(text: str) -> Stimulus:
     [20.0, 0.0]
     """
     pulses: dict[str, list] = {"i2": [], "i1i3": []}
-    if not text.strip():
-        raise InputError(f"pulses: empty; expected e.g. {_EXAMPLE}")
-    for k, part in enumerate(text.split(";"), 1):
-        if not part.strip():
-            raise InputError(f"pulses: pulse {k} is empty (';;' or a ';' at an end); separate pulses by one ';', e.g. {_EXAMPLE}")
-        m = _PULSE.match(part)
-        if not m:
-            raise InputError(
-                f"pulses: cannot read {part.strip()!r}; expected MUSCLE=HZ@START-END with MUSCLE i2 or i1i3 and "
-                f"plain non-negative numbers, e.g. {_EXAMPLE}"
-            )
-        pulses[m["m"]].append(tuple(float(m[g]) for g in "fab"))
+    for muscle, *fields in pulse_fields(text):
+        pulses[muscle].append(tuple(fields))
     return square_pulses(**pulses)
 
 

@@ -18,7 +18,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..params import PARAMETER_NAMES, SPECS, Parameters
-from ..stimulus import MAX_FREQUENCY_HZ, Stimulus
+from ..stimulus import MAX_FREQUENCY_HZ, Stimulus, pulse_fields
 
 __all__ = ["PulseTemplate", "check_design", "build_parameters"]
 
@@ -41,32 +41,30 @@ class PulseTemplate:
     pulses: tuple[tuple[str, object, object, object], ...]
 
     @classmethod
-    def parse(cls, template: str) -> "PulseTemplate":
+    def parse(cls, template: str, what: str = "stimulus") -> "PulseTemplate":
         """The template of an inline pulse string whose fields may be ``{name}`` placeholders.
 
         Parameters
         ----------
         template : str
             Pulses as for ``--pulses`` (``muscle=Hz@start-end`` separated by ``;``), any number
-            replaced by ``{placeholder}``; already checked by the spec's parser.
+            replaced by ``{placeholder}``: the grammar of :func:`buccalmass.stimulus.pulse_fields`.
+        what : str
+            Start of an error message (the spec file and its key).
 
         Returns
         -------
         PulseTemplate
             One (muscle, frequency [Hz], start [s], end [s]) per pulse, each a number or a
             placeholder name.
-        """
-        from .spec import _PLACEHOLDER_FIELD, _PULSE_FIELDS
 
-        pulses = []
-        for part in filter(str.strip, template.split(";")):
-            m = _PULSE_FIELDS.match(part)
-            fields = []
-            for text in m.groups()[1:]:
-                ph = _PLACEHOLDER_FIELD.fullmatch(text)
-                fields.append(ph[1] if ph else float(text))
-            pulses.append((m[1], *fields))
-        return cls(tuple(pulses))
+        Raises
+        ------
+        InputError
+            When the template is not in the grammar (an empty pulse, a field neither a number
+            nor a placeholder).
+        """
+        return cls(tuple(pulse_fields(template, placeholders=True, what=what)))
 
     def fields(self, values: Mapping[str, np.ndarray], n: int) -> list[tuple[str, np.ndarray, np.ndarray, np.ndarray]]:
         """Each pulse's (muscle, frequency [Hz], start [s], end [s]) for ``n`` members.
@@ -173,7 +171,7 @@ def check_design(spec, table: Mapping[str, np.ndarray]) -> None:
     """
     n = spec.n_members
     if spec.stimulus_template is not None:
-        PulseTemplate.parse(spec.stimulus_template).check({p: table[p] for p in spec.placeholders}, n, spec.where)
+        PulseTemplate.parse(spec.stimulus_template, f"{spec.where}: stimulus").check({p: table[p] for p in spec.placeholders}, n, spec.where)
     for f in spec.factors:
         if f.kind == "parameter":
             s = SPECS[f.name]

@@ -100,14 +100,11 @@ def sweep_duration(spec: SweepSpec, table: Mapping[str, np.ndarray]) -> float:
     if spec.stimulus is not None:
         end = spec.stimulus.end_s
     else:
-        # a pulse's end is the last field of MUSCLE=HZ@START-END: a number or a placeholder
-        from .spec import _PULSE_FIELDS, _PLACEHOLDER_FIELD
+        from .members import PulseTemplate
 
-        end = 0.0
-        for part in filter(str.strip, spec.stimulus_template.split(";")):
-            field = _PULSE_FIELDS.match(part)[4]
-            ph = _PLACEHOLDER_FIELD.fullmatch(field)
-            end = max(end, float(np.max(table[ph[1]])) if ph else float(field))
+        # a pulse's end is its last field: a number or a placeholder's name
+        ends = [b for *_, b in PulseTemplate.parse(spec.stimulus_template, f"{spec.where}: stimulus").pulses]
+        end = max(float(np.max(table[b])) if isinstance(b, str) else b for b in ends)
     if end <= 0:
         raise InputError(f"{spec.where}: the stimulus ends at 0 s: give duration_s")
     return float(end)

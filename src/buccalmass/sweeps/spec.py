@@ -29,7 +29,6 @@ import itertools
 import json
 import math
 import os
-import re
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -39,7 +38,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..params import SPECS, Parameters, _unknown
-from ..stimulus import Stimulus, parse_pulses, read_stimulus_csv
+from ..stimulus import Stimulus, parse_pulses, pulse_fields, read_stimulus_csv
 
 __all__ = ["Factor", "SweepSpec", "examples", "load_spec", "parse_spec", "design_table", "member_stimulus", "DESIGN_KINDS", "FORMS"]
 
@@ -53,9 +52,6 @@ FORMS = ("quasi-static", "full")
 MAX_MEMBERS = 100_000_000
 #: Prefix of a factor that is a threshold of the spec's closed-loop controller (``controller.x_on``).
 THRESHOLD_PREFIX = "controller."
-_PLACEHOLDER_FIELD = re.compile(r"\{([A-Za-z_][A-Za-z0-9_]*)\}")
-# one pulse of the inline form with any field a placeholder: MUSCLE=HZ@START-END
-_PULSE_FIELDS = re.compile(r"^\s*(i2|i1i3)\s*=\s*([^@\s]+)\s*@\s*([^-\s]+)\s*-\s*(\S+)\s*$")
 
 
 @dataclass(frozen=True)
@@ -358,21 +354,13 @@ def _number(value, where: str) -> float:
 
 
 def _template_fields(template: str, where: str) -> dict[str, str]:
-    """``{placeholder: unit}`` of an inline-pulse template; checks the template's shape."""
+    """``{placeholder: unit}`` of an inline-pulse template, read by the ``--pulses`` grammar
+    (:func:`buccalmass.stimulus.pulse_fields`, which refuses what it does not define)."""
     names: dict[str, str] = {}
-    parts = [p for p in template.split(";") if p.strip()]
-    if not parts:
-        raise InputError(f"{where}: stimulus is empty; expected e.g. 'i2=20@0-5;i1i3=20@{{onset_s}}-8.5'")
-    for part in parts:
-        m = _PULSE_FIELDS.match(part)
-        if not m:
-            raise InputError(f"{where}: stimulus: cannot read {part.strip()!r}; expected MUSCLE=HZ@START-END with MUSCLE i2 or i1i3")
-        for text, unit in zip(m.groups()[1:], ("Hz", "s", "s")):
-            inner = _PLACEHOLDER_FIELD.fullmatch(text)
-            if inner:
-                names.setdefault(inner[1], unit)
-            elif "{" in text or "}" in text:
-                raise InputError(f"{where}: stimulus: {text!r} in {part.strip()!r} is not a number or a {{name}} placeholder")
+    for _, *fields in pulse_fields(template, placeholders=True, what=f"{where}: stimulus"):
+        for value, unit in zip(fields, ("Hz", "s", "s")):
+            if isinstance(value, str):
+                names.setdefault(value, unit)
     return names
 
 

@@ -78,3 +78,18 @@ def test_atomic_directory_on_the_current_folder(tmp_path, monkeypatch):
         (tmp / "report.md").write_text("new")
     assert sorted(p.name for p in work.iterdir()) == ["mine.txt", "report.md"]
     assert sorted(p.name for p in tmp_path.iterdir()) == ["work"]
+
+
+def test_jsonable_gives_strict_json_of_numpy_results():
+    import json
+
+    import numpy as np
+
+    from buccalmass.io import jsonable
+
+    value = {1: np.float64("nan"), "a": (np.int64(2), np.bool_(True), np.float32(0.5), float("inf"))}
+    out = jsonable(value)
+    # expected by hand: keys made str, tuples made lists, NumPy scalars Python ones, NaN/inf None
+    assert out == {"1": None, "a": [2, True, 0.5, None]}
+    assert [type(v) for v in out["a"][:3]] == [int, bool, float]
+    json.dumps(out, allow_nan=False)  # strict JSON: raises on NaN/inf left in

@@ -25,7 +25,7 @@ from .signals import deferred_signals, note_written
 #: Temporary folders of the atomic_directory blocks now open (their files are not outputs yet).
 _ACTIVE_FOLDERS: list[Path] = []
 
-__all__ = ["atomic_path", "atomic_directory", "atomic_write_text", "check_writable", "header_is_data", "write_run"]
+__all__ = ["atomic_path", "atomic_directory", "atomic_write_text", "check_writable", "header_is_data", "jsonable", "write_run"]
 
 
 def _umask() -> int:
@@ -269,6 +269,36 @@ def atomic_write_text(path: str | Path, text: str) -> None:
     """Write ``text`` to ``path`` atomically (UTF-8)."""
     with atomic_path(path) as tmp:
         tmp.write_text(text, encoding="utf-8")
+
+
+def jsonable(value):
+    """``value`` with NumPy scalars made Python numbers, for :func:`json.dumps` (strict JSON).
+
+    Parameters
+    ----------
+    value : object
+        A result: dicts (keys made str), lists and tuples (made lists), numbers, anything else as is.
+
+    Returns
+    -------
+    object
+        The same structure; a non-finite float (NaN, inf) becomes None (JSON has no such number).
+    """
+    import math
+
+    import numpy as np
+
+    if isinstance(value, dict):
+        return {str(k): jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [jsonable(v) for v in value]
+    if isinstance(value, (np.floating, float)):
+        return float(value) if math.isfinite(value) else None
+    if isinstance(value, np.integer):
+        return int(value)
+    if isinstance(value, np.bool_):
+        return bool(value)
+    return value
 
 
 def _csv_columns() -> tuple[str, ...]:

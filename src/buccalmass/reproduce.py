@@ -18,7 +18,7 @@ from typing import Any, Callable
 
 import numpy as np
 
-from .io import atomic_directory, atomic_path, atomic_write_text
+from .io import atomic_directory, atomic_path, atomic_write_text, jsonable
 from .params import Parameters
 
 __all__ = ["run_reproduction", "Check", "build_report", "headline", "stated_band", "grade_counts", "GRADES"]
@@ -541,20 +541,6 @@ def build_report(params: Parameters, results: dict, checks: list[Check], notes: 
     return "\n".join(lines)
 
 
-def _jsonable(value: Any) -> Any:
-    if isinstance(value, dict):
-        return {str(k): _jsonable(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_jsonable(v) for v in value]
-    if isinstance(value, (np.floating, float)):
-        return float(value) if math.isfinite(value) else None
-    if isinstance(value, (np.integer,)):
-        return int(value)
-    if isinstance(value, np.bool_):
-        return bool(value)
-    return value
-
-
 def _available_steps() -> list[tuple[str, Callable]]:
     return [
         ("Figs 4-5: static forces and dynamic checks", _figs_4_5),
@@ -605,7 +591,7 @@ def run_reproduction(
             results["elapsed_s"] = time.perf_counter() - started
             results["parameters"] = record["parameters"]
             results["provenance"] = record
-            summary = _jsonable(results)
+            summary = jsonable(results)
             atomic_write_text(folder / "summary.json", json.dumps(summary, indent=2) + "\n")
             atomic_write_text(folder / "report.md", build_report(params, results, checks, notes, record))
         bar.advance(task)

@@ -278,9 +278,8 @@ def run_validation(out_dir: str | Path, params: Parameters | None = None, data_f
         ``rows``, ``curves``, ``counts``, ``why``, ``power``, ``alpha``, ``data_files``,
         ``equivalence_d``, ``model_runs``, ``figures`` and, if given, ``provenance``.
     """
-    from ..io import atomic_directory, atomic_path, atomic_write_text
+    from ..io import atomic_directory, atomic_path, atomic_write_text, jsonable
     from ..plotting.validation import plot_curve, plot_metric, plot_why_bite_period, plot_why_swallow_range
-    from ..reproduce import _jsonable
     from .model import PHASE, model_values
 
     params = params or Parameters.default()
@@ -305,7 +304,7 @@ def run_validation(out_dir: str | Path, params: Parameters | None = None, data_f
     figures["why_swallow_range.png"] = plot_why_swallow_range(result["why"]["swallow_range"],
                                                               [r for r in rows if r["metric"] == "range_of_motion"])
     result["figures"] = sorted(figures)
-    summary = _jsonable(result)
+    summary = jsonable(result)
     with atomic_directory(Path(out_dir)) as folder:
         for name, fig in figures.items():
             with atomic_path(folder / name) as tmp:

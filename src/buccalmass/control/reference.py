@@ -20,7 +20,7 @@ from ..errors import InputError, SolverError
 from ..params import Parameters
 from .kernel import OK, STATUS_NAMES, _one_signal, _settle
 from .logic import N_LOOP_STATE, init_comparators, loop_rates, motor_outputs, needs_mechanics, signal_values, switching
-from .run import LOOP_STATE_SCALE, _as_controller, _as_load, initial_loop_state
+from .run import LOOP_STATE_SCALE, as_controller, as_load, initial_loop_state
 from .spec import compile_controller
 
 __all__ = ["simulate_reference"]
@@ -66,8 +66,8 @@ def simulate_reference(controller, params: Parameters | None = None, duration: f
         When the controller does not settle at an event (chattering, a full event log), the
         integrator fails, or a located event is not crossed.
     """
-    ctl = _as_controller(controller)
-    ld = _as_load(load)
+    ctl = as_controller(controller)
+    ld = as_load(load)
     params = params or Parameters.default()
     thr = ctl.thresholds(**(thresholds or {}))
     if any(a.size != 1 for a in thr.values()):

@@ -33,8 +33,8 @@ from .spec import CompiledController, Controller, Load, compile_controller, load
 if TYPE_CHECKING:  # annotations only: xarray is imported where the Dataset is built
     import xarray as xr
 
-__all__ = ["simulate_closed_loop", "simulate_input", "event_table", "replay_stimulus", "DEFAULT_RTOL", "DEFAULT_MAX_STEPS",
-           "LOOP_STATE_SCALE"]
+__all__ = ["simulate_closed_loop", "simulate_input", "event_table", "replay_stimulus", "as_controller", "as_load", "DEFAULT_RTOL",
+           "DEFAULT_MAX_STEPS", "LOOP_STATE_SCALE"]
 
 #: Default relative tolerance [-] (the compiled open-loop solver's, :class:`buccalmass.solvers.DormandPrince`).
 DEFAULT_RTOL = 1e-6
@@ -45,7 +45,19 @@ DEFAULT_MAX_STEPS = 1_000_000
 LOOP_STATE_SCALE = np.append(STATE_SCALE, 1.0)
 
 
-def _as_controller(controller) -> Controller:
+def as_controller(controller) -> Controller:
+    """The controller named by ``controller``.
+
+    Parameters
+    ----------
+    controller : Controller, str or path-like
+        A controller, a built-in preset's name or a TOML file.
+
+    Returns
+    -------
+    Controller
+        The controller (read and checked when given by name or file).
+    """
     if isinstance(controller, Controller):
         return controller
     if isinstance(controller, str) or hasattr(controller, "__fspath__"):
@@ -53,7 +65,19 @@ def _as_controller(controller) -> Controller:
     raise InputError(f"controller must be a Controller, a built-in name or a TOML path, got {type(controller).__name__}")
 
 
-def _as_load(load) -> Load | None:
+def as_load(load) -> Load | None:
+    """The load named by ``load``.
+
+    Parameters
+    ----------
+    load : Load, str, path-like or None
+        A load, a built-in preset's name or a TOML file; None for no load.
+
+    Returns
+    -------
+    Load or None
+        The load (read and checked when given by name or file), None for none.
+    """
     if load is None or isinstance(load, Load):
         return load
     if isinstance(load, str) or hasattr(load, "__fspath__"):
@@ -182,8 +206,8 @@ def simulate_closed_loop(
         ``event`` for the event log (padded with NaN / "" / -1); per member ``status`` (ok,
         stalled, chattering, ...: :mod:`buccalmass.status`) and ``message``.
     """
-    ctl = _as_controller(controller)
-    ld = _as_load(load)
+    ctl = as_controller(controller)
+    ld = as_load(load)
     if on_failure not in ("raise", "status"):
         raise InputError(f"on_failure must be 'raise' or 'status', got {on_failure!r}")
     for name, value in (("duration", duration), ("rtol", rtol), ("output_interval", output_interval)):
@@ -324,7 +348,7 @@ def replay_stimulus(run: xr.Dataset, controller: Controller | str):
     """
     from ..stimulus import Stimulus
 
-    cc = compile_controller(_as_controller(controller))
+    cc = compile_controller(as_controller(controller))
     index = {name: k for k, name in enumerate(cc.neuron_names)}
     batch = "member" in run.dims
     out = []

@@ -134,3 +134,17 @@ def test_indices_of_an_additive_function_are_its_variance_shares(method):
         for name, slope in zip(names, (4.0, 2.0, 0.0)):
             assert table[name]["mu_star"] == pytest.approx(slope, abs=1e-9), (name, table[name])
             assert table[name]["sigma"] == pytest.approx(0.0, abs=1e-9)  # linear: every effect the same
+
+
+def test_the_plot_is_a_figure_of_its_own_with_one_bar_pair_per_factor():
+    from matplotlib.figure import Figure
+
+    from buccalmass.plotting.sensitivity import plot_sensitivity
+
+    row = {"S1": 0.5, "S1_conf": 0.1, "ST": 0.6, "ST_conf": 0.1}
+    indices = {"peak_bml": {"a": row, "b": row, "c": row}, "period_s": {"a": row, "b": row, "c": row}}
+    fig = plot_sensitivity(indices, "sobol", 64)
+    assert isinstance(fig, Figure) and fig.canvas.manager is None  # not registered with pyplot
+    axes = fig.get_axes()
+    assert [ax.get_title() for ax in axes] == ["peak_bml", "period_s"]
+    assert all(len(ax.patches) == 2 * 3 for ax in axes)  # S1 and ST for each of the three factors

@@ -2,16 +2,18 @@
 
 from __future__ import annotations
 
-from typing import Any, Mapping
+from typing import Mapping
 
 import numpy as np
+from matplotlib.figure import Figure
+
+__all__ = ["plot_sensitivity"]
 
 
-def plot_sensitivity(indices: Mapping[str, Mapping[str, Mapping[str, float]]], method: str, n: int):
+def plot_sensitivity(indices: Mapping[str, Mapping[str, Mapping[str, float]]], method: str, n: int) -> Figure:
     """One panel per output; bars per factor with their 95 % bootstrap intervals.
 
     Sobol: first-order ``S1`` and total ``ST`` side by side; Morris: ``mu_star`` (and ``sigma``).
-    Returns a matplotlib Figure.
 
     Parameters
     ----------
@@ -26,15 +28,11 @@ def plot_sensitivity(indices: Mapping[str, Mapping[str, Mapping[str, float]]], m
     Returns
     -------
     matplotlib.figure.Figure
-        The figure (made with pyplot on the Agg backend).
+        The figure (not attached to pyplot).
     """
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     outputs = list(indices)
-    fig, axes = plt.subplots(1, max(1, len(outputs)), figsize=(4.2 * max(1, len(outputs)), 3.6), squeeze=False)
+    fig = Figure(figsize=(4.2 * max(1, len(outputs)), 3.6), layout="tight")
+    axes = fig.subplots(1, max(1, len(outputs)), squeeze=False)
     for ax, out in zip(axes[0], outputs):
         table = indices[out]
         factors = list(table)
@@ -57,5 +55,4 @@ def plot_sensitivity(indices: Mapping[str, Mapping[str, Mapping[str, float]]], m
             ax.set_ylabel("elementary effect [output unit]")
     axes[0][0].legend(fontsize=8)
     fig.suptitle(f"{'Sobol' if method == 'sobol' else 'Morris'} sensitivity, N = {n} (bars: 95 % bootstrap intervals)", fontsize=10)
-    fig.tight_layout()
     return fig

@@ -153,3 +153,35 @@ def test_user_curve_and_table_round_trip(validation):
     (mine,) = [r for r in result["rows"] if r["animal_source"] == "user: my_table.csv (lab book)" and r["model_source"] == "closed loop: boolean-swallow"]
     assert mine["animal_n"] == 10 and mine["animal_sd"] == pytest.approx(0.1)  # 100 ms, in s
     assert mine["verdict"] == "equivalent"  # the model's own value, SD 0.1 s, N = 10
+
+
+def test_the_tau_sweep_runs_the_parameters_own_tau(monkeypatch):
+    # the presets' runs are replaced by a record of what was asked: only which taus are run is tested here
+    from buccalmass.params import Parameters
+    from buccalmass.validation import model
+
+    asked = {}
+    monkeypatch.setattr(model, "cycle_metrics", lambda ds, params: {"cycle_period": 1.0})
+
+    class Members:  # what the sweep reads of a batch's Dataset: one member at a time
+        def isel(self, member):
+            return member
+
+    monkeypatch.setattr(model, "closed_loop_run", lambda preset, batch: (asked.setdefault(preset, batch), Members())[1])
+    out = model.tau_sweep(Parameters.default().replace(activation_time_constant=3.0))
+    assert out["taus_s"] == [*model.TAU_SWEEP_S, 3.0]  # the given parameters' tau, not a written-in 2.45 s
+    for preset in model.PRESETS["bite"]:
+        assert [p["activation_time_constant"] for p in asked[preset]] == out["taus_s"]
+    default = model.tau_sweep()["taus_s"]
+    assert Parameters.default()["activation_time_constant"] in default and default == sorted(default)
+
+
+def test_the_bite_period_figure_marks_the_parameter_tables_tau():
+    from buccalmass.params import SPECS
+    from buccalmass.plotting.validation import plot_why_bite_period
+
+    fig = plot_why_bite_period({"taus_s": [0.5, 1.0], "reduced-bite": [5.0, 6.0]}, [])
+    (ax,) = fig.get_axes()
+    marks = [line for line in ax.get_lines() if line.get_linestyle() == ":"]
+    assert len(marks) == 1 and marks[0].get_xdata()[0] == SPECS["activation_time_constant"].value
+    assert SPECS["activation_time_constant"].source in marks[0].get_label()

@@ -9,6 +9,8 @@ matplotlib.use("Agg")
 import numpy as np  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
+from ..params import SPECS  # noqa: E402
+
 __all__ = ["plot_metric", "plot_curve", "plot_why_bite_period", "plot_why_swallow_range"]
 
 _COLOURS = {"equivalent": "tab:green", "not equivalent": "tab:red"}
@@ -104,7 +106,8 @@ def plot_why_bite_period(sweep: dict, animals: list) -> Figure:
     for preset, periods in sweep.items():
         if preset != "taus_s":
             ax.plot(sweep["taus_s"], periods, "o-", label=preset)
-    ax.axvline(2.45, color="k", ls=":", label="Table 1: tau = 2.45 s")
+    table = SPECS["activation_time_constant"]  # the parameter table's value and its source (Table 1)
+    ax.axvline(table.value, color="k", ls=":", label=f"{table.source}: tau = {table.value:g} {table.unit}")
     ax.set_xlabel("activation time constant tau [s]")
     ax.set_ylabel("bite period [s]")
     ax.set_title("Bite period against the activation time constant (all else as shipped)", fontsize=9)

@@ -21,7 +21,7 @@ from ..params import Parameters
 from . import metrics as m
 
 __all__ = ["PRESETS", "LOADS", "DURATION_S", "PHASE", "closed_loop_run", "cycle_metrics", "closed_loop_periods",
-           "model_values", "tau_sweep"]
+           "model_values", "tau_sweep", "TAU_SWEEP_S"]
 
 #: The closed-loop presets of each behaviour.
 PRESETS = {"bite": ("reduced-bite", "boolean-bite"), "swallow": ("reduced-swallow", "boolean-swallow"),
@@ -166,16 +166,22 @@ def model_values(params: Parameters | None = None) -> dict:
     return {"values": values, "curves": curves, "runs": runs}
 
 
-def tau_sweep(params: Parameters | None = None, taus_s=(0.5, 1.0, 1.5, 2.0, 2.45)) -> dict:
-    """The bite presets' period [s] against the activation time constant tau [s] (Table 1: 2.45 s,
-    shared by I2 and I1/I3), everything else unchanged: ``{preset: [period per tau]}``, ``taus_s``.
+#: Activation time constants [s] :func:`tau_sweep` runs besides the parameters' own (faster ones:
+#: how far a quicker activation would shorten the bite).
+TAU_SWEEP_S = (0.5, 1.0, 1.5, 2.0)
+
+
+def tau_sweep(params: Parameters | None = None, taus_s=None) -> dict:
+    """The bite presets' period [s] against the activation time constant tau [s] (shared by I2
+    and I1/I3), everything else unchanged: ``{preset: [period per tau]}``, ``taus_s``.
 
     Parameters
     ----------
     params : Parameters, optional
-        The parameters; the defaults when None.
-    taus_s : sequence of float
-        Activation time constants [s].
+        The parameters; the defaults (Table 1's tau, ``data/parameters.toml``) when None.
+    taus_s : sequence of float, optional
+        Activation time constants [s]; when None, :data:`TAU_SWEEP_S` and the parameters' own
+        ``activation_time_constant``, in increasing order.
 
     Returns
     -------
@@ -183,6 +189,8 @@ def tau_sweep(params: Parameters | None = None, taus_s=(0.5, 1.0, 1.5, 2.0, 2.45
         ``taus_s`` and, per bite preset, the periods [s], one per tau.
     """
     params = params or Parameters.default()
+    if taus_s is None:
+        taus_s = sorted({*TAU_SWEEP_S, params["activation_time_constant"]})
     batch = [params.replace(activation_time_constant=tau) for tau in taus_s]
     out = {"taus_s": list(taus_s)}
     for preset in PRESETS["bite"]:

@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..params import Parameters
+from ..params import SPECS, Parameters
 from .animals import AnimalCurve, AnimalValue, builtin_animal_data, load_data
 from .equivalence import ALPHA, POWER, equivalence_d, tost
 from .metrics import METRICS
@@ -29,15 +29,17 @@ from .metrics import METRICS
 __all__ = ["LIMITS", "compare", "compare_curve", "why", "run_validation", "markdown"]
 
 PAPER, OURS = "the paper's model", "our choices"
+#: Table 1's activation time constant tau [s] (the parameter table's default).
+_TAU_S = SPECS["activation_time_constant"].value
 
 #: Whose limit a miss of (metric, behaviour) is, and why (what the "why" figures show).
 LIMITS = {
-    ("cycle_period", "bite"): (PAPER, "Table 1's activation time constant tau = 2.45 s (I2 and I1/I3): a bite needs I2 to "
+    ("cycle_period", "bite"): (PAPER, f"Table 1's activation time constant tau = {_TAU_S:g} s (I2 and I1/I3): a bite needs I2 to "
                                       "rise and I1/I3 to rise and fall; even at tau = 0.5 s the bite takes 5.1-5.2 s "
                                       "(why_bite_period.png); the thresholds of the presets are ours"),
     ("cycle_period", "swallow"): (OURS, "the presets' thresholds (x_on, x_rest) set where each phase ends"),
     ("cycle_period", "rejection"): (OURS, "the boolean-reject thresholds (retuned to this model, docs/control.md)"),
-    ("protraction_fraction", "bite"): (OURS, "the presets end I2's drive at a threshold of X; with tau = 2.45 s the "
+    ("protraction_fraction", "bite"): (OURS, f"the presets end I2's drive at a threshold of X; with tau = {_TAU_S:g} s the "
                                              "retraction (I1/I3 rising and relaxing) is the longer phase"),
     ("protraction_fraction", "swallow"): (OURS, "the presets' x_on threshold (0.14 BML) and I2's slow rise (tau)"),
     ("protraction_fraction", "loaded-swallow"): (OURS, "the load models: they lengthen retraction, not protraction"),
@@ -46,7 +48,7 @@ LIMITS = {
     ("range_of_motion", "swallow"): (PAPER, "a swallow's I1/I3 must act behind its unstable equilibrium (0.26 BML) and "
                                             "can pull the sphere only to its retracted equilibrium (-0.07 BML): at most "
                                             "0.33 BML, about 5.7 mm (why_swallow_range.png); the peak itself is our x_on"),
-    ("peak_phase", "bite"): (OURS, "the presets hold I1/I3 until X reaches 0.50 BML late in the cycle; tau = 2.45 s "
+    ("peak_phase", "bite"): (OURS, f"the presets hold I1/I3 until X reaches 0.50 BML late in the cycle; tau = {_TAU_S:g} s "
                                    "(the paper's) slows every phase"),
     ("peak_phase", "swallow"): (OURS, "the presets' thresholds; the retraction's length is set by tau (the paper's)"),
     ("peak_protraction", "bite"): (OURS, "the presets' terminator (0.50 BML) and the synthetic drives"),
@@ -233,7 +235,7 @@ def markdown(result: dict) -> str:
     sr = w["swallow_range"]
     lines += ["", "## Why each miss is a miss", "",
               "**Bite period and the activation time constant** (why_bite_period.png): the bite presets run with tau "
-              "(Table 1: 2.45 s, shared by I2 and I1/I3) changed and nothing else:", "",
+              f"(Table 1: {_TAU_S:g} s, shared by I2 and I1/I3) changed and nothing else:", "",
               "| tau [s] | " + " | ".join(p for p in tau if p != "taus_s") + " |",
               "| --- |" + " --- |" * (len(tau) - 1)]
     for k, t in enumerate(tau["taus_s"]):

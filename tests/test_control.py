@@ -140,7 +140,7 @@ def test_compiled_and_scipy_event_times_agree(name, load):
     ref = simulate_reference(name, duration=10.0, load=load, rtol=1e-11)["events"]
     ev = event_table(simulate_closed_loop(name, duration=10.0, load=load, rtol=1e-12))
     assert len(ev) == len(ref) > 3 and list(ev.neuron) == list(ref.neuron) and list(ev.value) == list(ref.value)
-    assert np.max(np.abs(ev.time_s.values - ref.time_s.values)) < 1e-6  # issue 14: within 1e-6 s
+    assert np.max(np.abs(ev.time_s.values - ref.time_s.values)) < 1e-6  # the closed loop's event-time target: within 1e-6 s
 
 
 def test_event_is_on_the_threshold():
@@ -149,6 +149,7 @@ def test_event_is_on_the_threshold():
         '[controller]\ninitial=["a"]\n[[comparator]]\nname="c"\nsignal="x_bml"\nabove=0.1\n'
         '[neurons]\na=["a & !c"]\n[motor]\na={i2_hz=20.0}\n', "inline")
     ref = simulate_reference(ctl, duration=3.0, rtol=1e-12)
+    assert sorted(ref) == ["events", "nfev", "t", "y"]  # no status: a failure raises, a result is a complete run
     t_ev = ref["events"].time_s.iloc[0]
     ds = simulate_closed_loop(ctl, duration=3.0, rtol=1e-10, output_interval=1e-4)
     assert abs(event_table(ds).time_s.iloc[0] - t_ev) < 1e-7

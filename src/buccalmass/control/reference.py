@@ -32,7 +32,8 @@ def simulate_reference(controller, params: Parameters | None = None, duration: f
     """One closed-loop run integrated by SciPy with events (see the module docstring).
 
     Returns ``{"events": DataFrame(time_s, neuron, value), "t": [s], "y": (n x 6) states,
-    "status": str, "nfev": int}``; atol = rtol x :data:`buccalmass.control.run.LOOP_STATE_SCALE`.
+    "nfev": int}``: every failure raises (there is no partial result), so the result carries no
+    status; atol = rtol x :data:`buccalmass.control.run.LOOP_STATE_SCALE`.
 
     Parameters
     ----------
@@ -150,4 +151,4 @@ def simulate_reference(controller, params: Parameters | None = None, duration: f
     n = int(counters[0])
     names = np.array(cc.neuron_names)
     events = pd.DataFrame({"time_s": ev_t[:n], "neuron": names[ev_n[:n]], "value": ev_v[:n].astype(int)})
-    return {"events": events, "t": np.concatenate(ts), "y": np.concatenate(ys), "status": "ok", "nfev": nfev}
+    return {"events": events, "t": np.concatenate(ts), "y": np.concatenate(ys), "nfev": nfev}

@@ -616,65 +616,19 @@ def run_sweep(
         if done.all():
             echo(f"{out}: complete ({n:,} members in {plan.n_chunks} chunks); nothing to do")
             return {"members": n, "computed": 0, "chunks": plan.n_chunks, "seconds": time.perf_counter() - t0}
-    from dask.distributed import as_completed
-
     import contextlib
 
     with contextlib.nullcontext(cluster) if cluster is not None else ClusterClient(scheduler, workers) as cluster:
-        if scheduler:  # a bad address is bad input: find out before writing anything
-            client = cluster.connect()
-        else:
-            cluster.connect_in_background()  # unless started already
-            client = cluster.wait()
-        new_store = plan.existing is None
-        job, skeleton = plan.job, None
-        if new_store:  # the skeleton is the first task; the chunk tasks get their factors with them
-            import uuid
-
-            job = dataclasses.replace(plan.job, skeleton_event=f"buccalmass-skeleton-{uuid.uuid4().hex}")
-            st.remove_skeleton_leftovers(out)  # of an earlier run that was killed while writing one
-            cluster.after_close(lambda: st.remove_skeleton_leftovers(out))  # a skeleton task cut short by the close
-            skeleton = client.submit(write_skeleton, job.skeleton_event, out, plan.table, _factor_attrs(plan.spec), plan.attrs,
-                                     job.chunk_size, plan.times, _outputs(plan.spec), priority=10, retries=TASK_RETRIES, pure=False)
-            todo = list(range(plan.n_chunks))
-        else:
-            todo = [int(c) for c in np.flatnonzero(~st.done_chunks(out))]
+        client = _connect(cluster, scheduler)
+        job, skeleton, todo = _first_tasks(plan, client, cluster)
         already = plan.n_chunks - len(todo)
-        if already:
-            echo(f"{out}: resuming, {already} of {plan.n_chunks} chunks already done")
-        members_todo = sum(hi - lo for lo, hi in map(job.chunk_members, todo))
-        echo(f"Dask dashboard: {client.dashboard_link}")
-        info = client.scheduler_info()
-        slots = sum(w.get("nthreads", 1) for w in info.get("workers", {}).values())
-        echo(f"{len(info.get('workers', {}))} workers, {slots} threads (ready after {time.perf_counter() - t0:.1f} s); "
-             f"{len(todo)} tasks of up to {job.chunk_size} members")
-        factors = [_chunk_factors(plan, c) if new_store else None for c in todo]
+        _announce(plan, client, job, todo, echo, t0)
+        factors = [_chunk_factors(plan, c) if plan.existing is None else None for c in todo]
         futures = [skeleton] if skeleton is not None else []
         futures += client.map(compute_chunk, [job] * len(todo), todo, factors, retries=TASK_RETRIES, pure=False)
+        members_todo = sum(hi - lo for lo, hi in map(job.chunk_members, todo))
         bar = _progress(members_todo) if progress and _stderris_terminal() else None
-        computed = finished = 0
-        try:
-            for future in as_completed(futures):
-                try:
-                    members = future.result()
-                except Exception as exc:
-                    what = "writing the store's skeleton" if future is skeleton else "sweep task"
-                    raise SolverError(f"{what} failed: {type(exc).__name__}: {exc}") from None
-                if future is skeleton:
-                    continue
-                computed += members
-                finished += 1
-                if bar is not None:
-                    bar[0].update(bar[1], completed=computed)
-        except Interrupted as exc:  # the chunks marked done are kept on purpose: the rerun finishes
-            # at least: a task already running on a worker still writes its chunk while the cluster closes
-            kept = max(already + finished, _chunks_done_now(out))
-            raise exc.keeping(f"at least {kept} of {plan.n_chunks} chunks in {out}; run the same command again to finish") from None
-        finally:
-            if bar is not None:
-                bar[0].stop()
-            for f in futures:
-                f.cancel()
+        computed = _collect(futures, skeleton, bar, plan, already)
         # every chunk marked done, read where the store is written (a worker has Zarr loaded)
         not_done = client.submit(_chunks_not_done, out, pure=False).result()
         compute_seconds = time.perf_counter() - t0
@@ -682,6 +636,74 @@ def run_sweep(
     if not_done:
         raise SolverError(f"{out}: {not_done} chunks not marked done after the run; run the same command again to finish them")
     return {"members": n, "computed": computed, "chunks": plan.n_chunks, "seconds": seconds, "compute_seconds": compute_seconds}
+
+
+def _connect(cluster: ClusterClient, scheduler: str | None):
+    """The cluster's Dask client: at once for a scheduler's address (a bad one is bad input, found
+    before anything is written), else once the local cluster (perhaps started already) is up."""
+    if scheduler:
+        return cluster.connect()
+    cluster.connect_in_background()  # unless started already
+    return cluster.wait()
+
+
+def _first_tasks(plan: SweepPlan, client, cluster: ClusterClient):
+    """(job, skeleton future or None, chunks to run): for a new store the skeleton is the first
+    task and every chunk is to run; resuming, the chunks not marked done."""
+    out = plan.out
+    if plan.existing is not None:
+        return plan.job, None, [int(c) for c in np.flatnonzero(~st.done_chunks(out))]
+    import uuid
+
+    job = dataclasses.replace(plan.job, skeleton_event=f"buccalmass-skeleton-{uuid.uuid4().hex}")
+    st.remove_skeleton_leftovers(out)  # of an earlier run that was killed while writing one
+    cluster.after_close(lambda: st.remove_skeleton_leftovers(out))  # a skeleton task cut short by the close
+    skeleton = client.submit(write_skeleton, job.skeleton_event, out, plan.table, _factor_attrs(plan.spec), plan.attrs,
+                             job.chunk_size, plan.times, _outputs(plan.spec), priority=10, retries=TASK_RETRIES, pure=False)
+    return job, skeleton, list(range(plan.n_chunks))
+
+
+def _announce(plan: SweepPlan, client, job: SweepJob, todo: list[int], echo: Callable[[str], None], t0: float) -> None:
+    """The lines said before the tasks run: chunks already done, the dashboard, workers and tasks."""
+    already = plan.n_chunks - len(todo)
+    if already:
+        echo(f"{plan.out}: resuming, {already} of {plan.n_chunks} chunks already done")
+    echo(f"Dask dashboard: {client.dashboard_link}")
+    info = client.scheduler_info()
+    slots = sum(w.get("nthreads", 1) for w in info.get("workers", {}).values())
+    echo(f"{len(info.get('workers', {}))} workers, {slots} threads (ready after {time.perf_counter() - t0:.1f} s); "
+         f"{len(todo)} tasks of up to {job.chunk_size} members")
+
+
+def _collect(futures: list, skeleton, bar, plan: SweepPlan, already: int) -> int:
+    """Wait for every task; return the members computed [-].  A failed task is a SolverError; an
+    interrupt keeps the chunks marked done (the rerun finishes) and says how many."""
+    from dask.distributed import as_completed
+
+    computed = finished = 0
+    try:
+        for future in as_completed(futures):
+            try:
+                members = future.result()
+            except Exception as exc:
+                what = "writing the store's skeleton" if future is skeleton else "sweep task"
+                raise SolverError(f"{what} failed: {type(exc).__name__}: {exc}") from None
+            if future is skeleton:
+                continue
+            computed += members
+            finished += 1
+            if bar is not None:
+                bar[0].update(bar[1], completed=computed)
+    except Interrupted as exc:  # the chunks marked done are kept on purpose: the rerun finishes
+        # at least: a task already running on a worker still writes its chunk while the cluster closes
+        kept = max(already + finished, _chunks_done_now(plan.out))
+        raise exc.keeping(f"at least {kept} of {plan.n_chunks} chunks in {plan.out}; run the same command again to finish") from None
+    finally:
+        if bar is not None:
+            bar[0].stop()
+        for f in futures:
+            f.cancel()
+    return computed
 
 
 def _chunk_factors(plan: SweepPlan, chunk: int) -> dict[str, np.ndarray]:

@@ -2,8 +2,8 @@
 ``python -m buccalmass.control.report --figures docs/figures`` writes its two figures.
 
 Nothing here is a target: every number is measured from this model, and the animals' numbers
-(Cullins et al. 2015 bites and swallows, Gill et al. 2020 loaded swallows, as collected in
-shared/CLOSED-LOOP-NOTES.md §2) and the paper's "under 7 s" are printed beside them.
+(Cullins et al. 2015 bites and swallows, Gill et al. 2020 loaded swallows; references in
+docs/control.md, "Sources") and the paper's "under 7 s" are printed beside them.
 """
 
 from __future__ import annotations
@@ -143,7 +143,7 @@ def closed_loop_report(duration: float = 60.0, params: Parameters | None = None)
             for r in tb.itertuples() if r.start_s + r.period_s > 15.0
         ][:5]
     out["sensory_switch"] = switches
-    # rejection (no animal period in the notes to compare with)
+    # rejection (no animal period compared with here)
     out["rejection"] = _cycle_summary(simulate_closed_loop("boolean-reject", params, duration))
     return out
 

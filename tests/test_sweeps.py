@@ -8,7 +8,8 @@ import pytest
 
 from buccalmass.errors import InputError
 from buccalmass.params import SPECS
-from buccalmass.sweeps.run import chunk_size_for, output_grid, sweep_duration
+from buccalmass.sweeps.run import chunk_size_for, sweep_duration
+from buccalmass.timegrid import output_grid
 from buccalmass.sweeps.spec import check_out, design_table, member_stimulus, parse_spec
 
 BASE = """

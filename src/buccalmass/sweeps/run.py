@@ -32,6 +32,7 @@ import numpy as np
 
 from ..errors import InputError, SolverError
 from ..signals import Interrupted
+from ..timegrid import output_grid  # numba-free: the command plans without loading the engine
 from .cluster import ClusterClient
 from .spec import THRESHOLD_PREFIX, SweepSpec, check_out, design_table, member_stimulus
 from . import store as st
@@ -110,26 +111,6 @@ def sweep_duration(spec: SweepSpec, table: Mapping[str, np.ndarray]) -> float:
     return float(end)
 
 
-def output_grid(duration: float, dt: float) -> np.ndarray:
-    """Time-course samples of the store [s]: the solve layer's grid (every ``dt`` from 0, ending at the duration).
-
-    Parameters
-    ----------
-    duration : float
-        Run length [s].
-    dt : float
-        Output interval [s].
-
-    Returns
-    -------
-    numpy.ndarray
-        Times [s], shape (n,) (:func:`buccalmass.timegrid.output_grid`).
-    """
-    from ..timegrid import output_grid as grid  # numba-free: the command plans without loading the engine
-
-    return grid(duration, dt)
-
-
 @dataclass(frozen=True)
 class SweepJob:
     """What a task needs besides its members' factors (small; sent with every task)."""
@@ -196,7 +177,7 @@ def solve_members(stimuli, params, duration: float, dt: float, form: str, time_c
         ``"quasi-static"`` (the compiled Dormand-Prince) or ``"full"`` (SciPy Radau, with the
         solve layer's self-checks; much slower).
     time_courses : bool
-        Also return the :data:`~buccalmass.sweeps.store.TIME_COURSES` on :func:`output_grid`.
+        Also return the :data:`~buccalmass.sweeps.store.TIME_COURSES` on :func:`buccalmass.timegrid.output_grid`.
 
     Returns
     -------

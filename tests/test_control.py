@@ -186,6 +186,7 @@ def test_neuron_update_is_synchronous():
     assert update_neurons(np.zeros(0, np.int8), neurons, np.zeros(0, np.int8), cc.terms, cc.term_owner) == -1  # a ring never settles
     ctl2 = Controller("m2", (), {"a": (("a", "!a"),), "b": (("true",),)}, {})
     cc2 = compile_controller(ctl2)
+    assert cc2.terms[0, cc2.neuron_names.index("a")] == 2  # the code of a literal and its negation in one product
     n2 = cc2.neuron_init.copy()
     assert update_neurons(np.zeros(0, np.int8), n2, np.zeros(0, np.int8), cc2.terms, cc2.term_owner) > 0
     assert n2.tolist() == [0, 1]  # a & !a is never true; "true" always

@@ -298,8 +298,9 @@ def update_neurons(comp_state, neurons, inputs_now, terms, term_owner) -> int:
     inputs_now : numpy.ndarray
         Sensory input values, shape (n_in,), int8.
     terms : numpy.ndarray
-        Products of literals, shape (n_terms, n_lit), int8 (+1 literal, -1 negated, 0 absent;
-        literal layout of :class:`CompiledController`).
+        Products of literals, shape (n_terms, n_lit), int8 (+1 literal, -1 negated, 0 absent,
+        2 both the literal and its negation, ``a & !a``: the product is never true; codes and
+        literal layout of :class:`~buccalmass.control.spec.CompiledController`).
     term_owner : numpy.ndarray
         The neuron of each product, shape (n_terms,).
 

@@ -624,7 +624,7 @@ class CompiledController:
     comp_sign: np.ndarray  # (n_c,) +1 above, -1 below
     thr_on: np.ndarray  # (n, n_c) [signal unit]
     thr_off: np.ndarray  # (n, n_c)
-    terms: np.ndarray  # (n_terms, n_lit) int8: +1 literal, -1 negated, 0 absent
+    terms: np.ndarray  # (n_terms, n_lit) int8: +1 literal, -1 negated, 0 absent, 2 both (a & !a: the product is never true)
     term_owner: np.ndarray  # (n_terms,) int64 neuron
     neuron_init: np.ndarray  # (n_n,) int8
     input_times: np.ndarray  # (n_bp,) [s], first 0

@@ -1,4 +1,4 @@
-"""Closed loop (issue 14): controllers as data, the compiled event kernel, loads, the SciPy reference, the CLI."""
+"""Closed loop: controllers as data, the compiled event kernel, loads, the SciPy reference, the CLI."""
 
 import math
 
@@ -39,17 +39,17 @@ def unstable_equilibrium_bml():
 def test_reduced_swallow_settles_and_retracts(swallow_cycles):
     tb = swallow_cycles
     k = settled_cycle(tb, rel_tol=0.01)
-    assert k is not None and k <= 4  # issue 14: a stable cycle within 5 cycles
-    assert (tb.i1i3_active_impulse_ns < 0).all()  # issue 14: I1/I3's active force retracts while it acts
+    assert k is not None and k <= 4  # acceptance of the closed loop: a stable cycle within 5 cycles
+    assert (tb.i1i3_active_impulse_ns < 0).all()  # acceptance: I1/I3's active force retracts while it acts
     assert (tb.behaviour == "swallow").all()
     settled = tb.iloc[k:]
-    assert settled.peak_bml.between(0.18, 0.38).all()  # issue 14: accepted range around the paper's 0.28 +- 0.07 BML
+    assert settled.peak_bml.between(0.18, 0.38).all()  # acceptance: the range around the paper's 0.28 +- 0.07 BML
 
 
 def test_reduced_bite_protracts_with_i1i3_assisting():
     tb = cycle_table(simulate_closed_loop("reduced-bite", duration=30.0))
     assert len(tb) >= 2
-    assert (tb.peak_bml >= 0.53).all()  # issue 14 / paper: bites reach >= 0.53 BML
+    assert (tb.peak_bml >= 0.53).all()  # acceptance (paper 0.56 +- 0.02): bites reach >= 0.53 BML
     assert (tb.i1i3_active_impulse_to_peak_ns > 0).all()  # I1/I3 assists protraction (paper §3.2 criterion)
 
 
@@ -65,7 +65,7 @@ def test_only_x_on_selects_the_behaviour(unstable_equilibrium_bml):
 
 def test_load_lengthens_the_swallow(swallow_cycles):
     loaded = cycle_table(simulate_closed_loop("reduced-swallow", duration=60.0, load="seaweed"))
-    assert loaded.period_s.iloc[-1] > 1.05 * swallow_cycles.period_s.iloc[-1]  # issue 14: a load lengthens the swallow
+    assert loaded.period_s.iloc[-1] > 1.05 * swallow_cycles.period_s.iloc[-1]  # acceptance: a load lengthens the swallow
     assert loaded.period_s.iloc[-1] < 2.0 * swallow_cycles.period_s.iloc[-1]  # and it still completes
 
 

@@ -43,7 +43,7 @@ def run_sensitivity(tmp_path, method, n):
 def test_sobol_finds_the_factor_that_cannot_matter(tmp_path):
     out, stdout = run_sensitivity(tmp_path, "sobol", 32)  # 32 x (3 + 2) = 160 runs
     indices = json.loads((out / "indices.json").read_text())
-    # the I1/I3 active outputs are 0 for every run (skipped: constant); the end equilibrium varies with I2 (issue 10)
+    # the I1/I3 active outputs are 0 for every run (skipped: constant); the end equilibrium varies with I2
     assert set(indices) == {"peak_protraction_bml", "peak_time_s", "i1i3_protraction_impulse_ns", "end_equilibrium_bml"}
     for output, table in indices.items():
         null = table["i1i3_activation_b"]

@@ -1,4 +1,4 @@
-"""Closed loop (issue 14): controllers as data, the compiled event kernel, loads, the SciPy reference, the CLI."""
+"""Closed loop: controllers as data, the compiled event kernel, loads, the SciPy reference, the CLI."""
 
 import math
 
@@ -39,17 +39,17 @@ def unstable_equilibrium_bml():
 def test_reduced_swallow_settles_and_retracts(swallow_cycles):
     tb = swallow_cycles
     k = settled_cycle(tb, rel_tol=0.01)
-    assert k is not None and k <= 4  # issue 14: a stable cycle within 5 cycles
-    assert (tb.i1i3_active_impulse_ns < 0).all()  # issue 14: I1/I3's active force retracts while it acts
+    assert k is not None and k <= 4  # acceptance of the closed loop: a stable cycle within 5 cycles
+    assert (tb.i1i3_active_impulse_ns < 0).all()  # acceptance: I1/I3's active force retracts while it acts
     assert (tb.behaviour == "swallow").all()
     settled = tb.iloc[k:]
-    assert settled.peak_bml.between(0.18, 0.38).all()  # issue 14: accepted range around the paper's 0.28 +- 0.07 BML
+    assert settled.peak_bml.between(0.18, 0.38).all()  # acceptance: the range around the paper's 0.28 +- 0.07 BML
 
 
 def test_reduced_bite_protracts_with_i1i3_assisting():
     tb = cycle_table(simulate_closed_loop("reduced-bite", duration=30.0))
     assert len(tb) >= 2
-    assert (tb.peak_bml >= 0.53).all()  # issue 14 / paper: bites reach >= 0.53 BML
+    assert (tb.peak_bml >= 0.53).all()  # acceptance (paper 0.56 +- 0.02): bites reach >= 0.53 BML
     assert (tb.i1i3_active_impulse_to_peak_ns > 0).all()  # I1/I3 assists protraction (paper §3.2 criterion)
 
 
@@ -65,7 +65,7 @@ def test_only_x_on_selects_the_behaviour(unstable_equilibrium_bml):
 
 def test_load_lengthens_the_swallow(swallow_cycles):
     loaded = cycle_table(simulate_closed_loop("reduced-swallow", duration=60.0, load="seaweed"))
-    assert loaded.period_s.iloc[-1] > 1.05 * swallow_cycles.period_s.iloc[-1]  # issue 14: a load lengthens the swallow
+    assert loaded.period_s.iloc[-1] > 1.05 * swallow_cycles.period_s.iloc[-1]  # acceptance: a load lengthens the swallow
     assert loaded.period_s.iloc[-1] < 2.0 * swallow_cycles.period_s.iloc[-1]  # and it still completes
 
 
@@ -140,7 +140,7 @@ def test_compiled_and_scipy_event_times_agree(name, load):
     ref = simulate_reference(name, duration=10.0, load=load, rtol=1e-11)["events"]
     ev = event_table(simulate_closed_loop(name, duration=10.0, load=load, rtol=1e-12))
     assert len(ev) == len(ref) > 3 and list(ev.neuron) == list(ref.neuron) and list(ev.value) == list(ref.value)
-    assert np.max(np.abs(ev.time_s.values - ref.time_s.values)) < 1e-6  # issue 14: within 1e-6 s
+    assert np.max(np.abs(ev.time_s.values - ref.time_s.values)) < 1e-6  # the closed loop's event-time target: within 1e-6 s
 
 
 def test_event_is_on_the_threshold():
@@ -149,6 +149,7 @@ def test_event_is_on_the_threshold():
         '[controller]\ninitial=["a"]\n[[comparator]]\nname="c"\nsignal="x_bml"\nabove=0.1\n'
         '[neurons]\na=["a & !c"]\n[motor]\na={i2_hz=20.0}\n', "inline")
     ref = simulate_reference(ctl, duration=3.0, rtol=1e-12)
+    assert sorted(ref) == ["events", "nfev", "t", "y"]  # no status: a failure raises, a result is a complete run
     t_ev = ref["events"].time_s.iloc[0]
     ds = simulate_closed_loop(ctl, duration=3.0, rtol=1e-10, output_interval=1e-4)
     assert abs(event_table(ds).time_s.iloc[0] - t_ev) < 1e-7
@@ -185,6 +186,7 @@ def test_neuron_update_is_synchronous():
     assert update_neurons(np.zeros(0, np.int8), neurons, np.zeros(0, np.int8), cc.terms, cc.term_owner) == -1  # a ring never settles
     ctl2 = Controller("m2", (), {"a": (("a", "!a"),), "b": (("true",),)}, {})
     cc2 = compile_controller(ctl2)
+    assert cc2.terms[0, cc2.neuron_names.index("a")] == 2  # the code of a literal and its negation in one product
     n2 = cc2.neuron_init.copy()
     assert update_neurons(np.zeros(0, np.int8), n2, np.zeros(0, np.int8), cc2.terms, cc2.term_owner) > 0
     assert n2.tolist() == [0, 1]  # a & !a is never true; "true" always

@@ -145,6 +145,22 @@ def test_bite_period_is_not_equivalent_and_says_whose_limit(validation):
     assert all(r["model"] <= sr["largest_swallow_range_m"] for r in swallow)  # a swallow stays within what I1/I3 allows
 
 
+def test_whose_limit_texts_quote_this_runs_numbers(validation):
+    # The reasons are filled from the run (report.facts), never written into the table: no brace
+    # left, and the swallow's equilibria and the fastest tau's bite periods appear as measured.
+    _, result = validation
+    misses = [r for r in result["rows"] if r.get("why")]
+    assert misses and not any("{" in r["why"] for r in misses)
+    sr = result["why"]["swallow_range"]
+    (swallow,) = {r["why"] for r in misses if r["metric"] == "range_of_motion" and r["behaviour"] == "swallow"}
+    assert f"({sr['unstable_equilibrium_bml']:.2f} BML)" in swallow
+    assert f"{1e3 * sr['largest_swallow_range_m']:.1f} mm" in swallow
+    sweep = result["why"]["bite_period_vs_tau"]
+    (bite,) = {r["why"] for r in misses if r["metric"] == "cycle_period" and r["behaviour"] == "bite"}
+    assert f"tau = {min(sweep['taus_s']):g} s" in bite
+    assert f"{min(sweep['reduced-bite'][0], sweep['boolean-bite'][0]):.1f}" in bite
+
+
 def test_user_curve_and_table_round_trip(validation):
     _, result = validation
     (curve,) = [r for r in result["curves"] if r["model_source"] == "closed loop: boolean-bite"]

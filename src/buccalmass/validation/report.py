@@ -26,16 +26,17 @@ from .animals import AnimalCurve, AnimalValue, builtin_animal_data, load_data
 from .equivalence import ALPHA, POWER, equivalence_d, tost
 from .metrics import METRICS
 
-__all__ = ["LIMITS", "compare", "compare_curve", "why", "run_validation", "markdown"]
+__all__ = ["LIMITS", "facts", "compare", "compare_curve", "why", "run_validation", "markdown"]
 
 PAPER, OURS = "the paper's model", "our choices"
 #: Table 1's activation time constant tau [s] (the parameter table's default).
 _TAU_S = SPECS["activation_time_constant"].value
 
-#: Whose limit a miss of (metric, behaviour) is, and why (what the "why" figures show).
+#: Whose limit a miss of (metric, behaviour) is, and why (what the "why" figures show).  The
+#: fields in braces are measured in the same run (:func:`facts`), never written here.
 LIMITS = {
     ("cycle_period", "bite"): (PAPER, f"Table 1's activation time constant tau = {_TAU_S:g} s (I2 and I1/I3): a bite needs I2 to "
-                                      "rise and I1/I3 to rise and fall; even at tau = 0.5 s the bite takes 5.1-5.2 s "
+                                      "rise and I1/I3 to rise and fall; even at tau = {fastest_tau_s:g} s the bite takes {bite_period_fastest_s} "
                                       "(why_bite_period.png); the thresholds of the presets are ours"),
     ("cycle_period", "swallow"): (OURS, "the presets' thresholds (x_on, x_rest) set where each phase ends"),
     ("cycle_period", "rejection"): (OURS, "the boolean-reject thresholds (retuned to this model, docs/control.md)"),
@@ -44,18 +45,58 @@ LIMITS = {
     ("protraction_fraction", "swallow"): (OURS, "the presets' x_on threshold (0.14 BML) and I2's slow rise (tau)"),
     ("protraction_fraction", "loaded-swallow"): (OURS, "the load models: they lengthen retraction, not protraction"),
     ("range_of_motion", "bite"): (PAPER, "nothing retracts the sphere behind rest but I1/I3 (retracted equilibrium "
-                                         "0.07 BML behind rest; the hinge is passive); the peak is our terminator's"),
-    ("range_of_motion", "swallow"): (PAPER, "a swallow's I1/I3 must act behind its unstable equilibrium (0.26 BML) and "
-                                            "can pull the sphere only to its retracted equilibrium (-0.07 BML): at most "
-                                            "0.33 BML, about 5.7 mm (why_swallow_range.png); the peak itself is our x_on"),
+                                         "{retracted_behind_rest_bml:.2f} BML behind rest; the hinge is passive); the peak is our terminator's"),
+    ("range_of_motion", "swallow"): (PAPER, "a swallow's I1/I3 must act behind its unstable equilibrium ({unstable_bml:.2f} BML) and "
+                                            "can pull the sphere only to its retracted equilibrium ({retracted_bml:.2f} BML): at most "
+                                            "{largest_range_bml:.2f} BML, about {largest_range_mm:.1f} mm (why_swallow_range.png); the peak itself is our x_on"),
     ("peak_phase", "bite"): (OURS, f"the presets hold I1/I3 until X reaches 0.50 BML late in the cycle; tau = {_TAU_S:g} s "
                                    "(the paper's) slows every phase"),
     ("peak_phase", "swallow"): (OURS, "the presets' thresholds; the retraction's length is set by tau (the paper's)"),
     ("peak_protraction", "bite"): (OURS, "the presets' terminator (0.50 BML) and the synthetic drives"),
     ("peak_protraction", "swallow"): (OURS, "the presets' x_on (0.14 BML) and the synthetic drives"),
     ("loaded_lengthening", "loaded-swallow"): (OURS, "the load models (friction, grasp force 0.5 N, break and re-arm "
-                                                     "rules): from about 0 % (latching seaweed) to +65 % (ramp)"),
+                                                     "rules): from {lengthening_low} to {lengthening_high}"),
 }
+
+
+def facts(why_result: dict, values: list[dict]) -> dict:
+    """The measured numbers the :data:`LIMITS` texts quote, from this run.
+
+    Parameters
+    ----------
+    why_result : dict
+        :func:`why`'s result (the tau sweep [s] and the swallow's equilibria [BML]).
+    values : list of dict
+        The model's values (:func:`buccalmass.validation.model.model_values`'s ``values``).
+
+    Returns
+    -------
+    dict
+        ``fastest_tau_s`` [s] and ``bite_period_fastest_s`` (text, the bite presets' periods
+        there [s]); ``retracted_bml``, ``retracted_behind_rest_bml``, ``unstable_bml``,
+        ``largest_range_bml`` [BML] and ``largest_range_mm`` [mm]; ``lengthening_low`` and
+        ``lengthening_high`` (text: the loaded swallows' least and most lengthening [%], with
+        their sources).
+    """
+    sweep = why_result["bite_period_vs_tau"]
+    k = int(np.argmin(sweep["taus_s"]))
+    fastest = [v[k] for key, v in sweep.items() if key != "taus_s"]
+    lo, hi = min(fastest), max(fastest)
+    sr = why_result["swallow_range"]
+    loaded = sorted((v for v in values if v["metric"] == "loaded_lengthening" and math.isfinite(v["value"])),
+                    key=lambda v: v["value"])
+
+    def pct(v: dict) -> str:
+        return f"{100 * v['value']:+.0f} % ({v['source'].split('+')[-1].strip()})"
+
+    return {"fastest_tau_s": sweep["taus_s"][k],
+            "bite_period_fastest_s": f"{lo:.1f} s" if f"{lo:.1f}" == f"{hi:.1f}" else f"{lo:.1f}-{hi:.1f} s",
+            "retracted_bml": sr["retracted_equilibrium_bml"], "retracted_behind_rest_bml": -sr["retracted_equilibrium_bml"],
+            "unstable_bml": sr["unstable_equilibrium_bml"],
+            "largest_range_bml": sr["unstable_equilibrium_bml"] - sr["retracted_equilibrium_bml"],
+            "largest_range_mm": 1e3 * sr["largest_swallow_range_m"],
+            "lengthening_low": pct(loaded[0]) if loaded else "no loaded run",
+            "lengthening_high": pct(loaded[-1]) if loaded else "no loaded run"}
 
 
 def _is_miss(row: dict) -> bool:
@@ -82,7 +123,7 @@ def cite(source: str) -> str:
     return f"{m.group(1)} {m.group(2)}" if m else source
 
 
-def _row(animal: AnimalValue, model: dict) -> dict:
+def _row(animal: AnimalValue, model: dict, measured: dict | None) -> dict:
     value = float(model["value"])
     row = {"metric": animal.metric, "behaviour": animal.behaviour, "animal_key": animal.key, "animal_mean": animal.mean,
            "animal_sd": animal.sd, "animal_n": animal.n, "animal_source": animal.source, "model_source": model["source"],
@@ -99,11 +140,11 @@ def _row(animal: AnimalValue, model: dict) -> dict:
         row["verdict"] = "not tested (no SD)"
     if _is_miss(row):
         whose, reason = LIMITS.get((animal.metric, animal.behaviour), ("", ""))
-        row.update(whose_limit=whose, why=reason)
+        row.update(whose_limit=whose, why=reason.format_map(measured) if measured is not None else reason)
     return row
 
 
-def compare(animals: list[AnimalValue], values: list[dict]) -> list[dict]:
+def compare(animals: list[AnimalValue], values: list[dict], measured: dict | None = None) -> list[dict]:
     """Every (animal value, model value) pair of the same metric and behaviour, as rows (module docstring).
 
     Parameters
@@ -112,6 +153,9 @@ def compare(animals: list[AnimalValue], values: list[dict]) -> list[dict]:
         The animals' values (SI units).
     values : list of dict
         The model's values (:func:`buccalmass.validation.model.model_values`'s ``values``).
+    measured : dict, optional
+        :func:`facts` of this run, quoted in the ``why`` of a miss; without it the ``why`` keeps
+        its fields in braces.
 
     Returns
     -------
@@ -119,7 +163,7 @@ def compare(animals: list[AnimalValue], values: list[dict]) -> list[dict]:
         One row per pair: the animals' mean, SD, N and source, the model's value and source (SI
         units; peak in BML), the TOST bound and p, and the verdict.
     """
-    return [_row(a, v) for a in animals for v in values if v["metric"] == a.metric and v["behaviour"] == a.behaviour]
+    return [_row(a, v, measured) for a in animals for v in values if v["metric"] == a.metric and v["behaviour"] == a.behaviour]
 
 
 def compare_curve(curve: AnimalCurve, model_curves: dict, phase: np.ndarray) -> list[dict]:
@@ -289,9 +333,10 @@ def run_validation(out_dir: str | Path, params: Parameters | None = None, data_f
     animals = builtin_animal_data() + [v for u in user if isinstance(u, list) for v in u]
     curves = [u for u in user if isinstance(u, AnimalCurve)]
     model = model_values(params)
-    rows = compare(animals, model["values"])
+    why_result = why(params)
+    rows = compare(animals, model["values"], facts(why_result, model["values"]))
     curve_rows = [r for c in curves for r in compare_curve(c, model["curves"], PHASE)]
-    result = {"rows": rows, "curves": curve_rows, "counts": _counts(rows), "why": why(params),
+    result = {"rows": rows, "curves": curve_rows, "counts": _counts(rows), "why": why_result,
               "power": POWER, "alpha": ALPHA, "data_files": [str(f) for f in data_files],
               "equivalence_d": {str(n): equivalence_d(n) for n in sorted({a.n for a in animals if a.n})},
               "model_runs": model["runs"]}

@@ -20,13 +20,7 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1] / "src" / "buccalmass"
 
 #: Edges (importer, imported) that close a cycle today, and the fix.
-KNOWN = {
-    ("buccalmass.io", "buccalmass.provenance"): (
-        "io.write_run imports provenance.atomic_path_with_sidecar, which imports io.atomic_path (io.py: engine helper): "
-        "move sidecar_path and atomic_path_with_sidecar from provenance.py into io.py beside atomic_path, then "
-        "provenance imports nothing of io"
-    ),
-}
+KNOWN: dict = {}
 
 
 def _module_name(path: Path) -> str:

@@ -341,7 +341,7 @@ def convert(
             with atomic_path(plot) as tmp:
                 fig.savefig(tmp, format="png", dpi=120)
         except BaseException:
-            from .provenance import sidecar_path
+            from .io import sidecar_path
 
             out.unlink(missing_ok=True)  # all or nothing
             sidecar_path(out).unlink(missing_ok=True)

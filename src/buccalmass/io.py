@@ -14,6 +14,7 @@ Problems with the file system are reported as
 from __future__ import annotations
 
 import contextlib
+import json
 import os
 import tempfile
 from pathlib import Path
@@ -25,7 +26,17 @@ from .signals import deferred_signals, note_written
 #: Temporary folders of the atomic_directory blocks now open (their files are not outputs yet).
 _ACTIVE_FOLDERS: list[Path] = []
 
-__all__ = ["atomic_path", "atomic_directory", "atomic_write_text", "check_writable", "header_is_data", "write_run"]
+__all__ = [
+    "atomic_path",
+    "atomic_path_with_sidecar",
+    "atomic_directory",
+    "atomic_write_text",
+    "check_writable",
+    "header_is_data",
+    "sidecar_path",
+    "write_run",
+    "write_sidecar",
+]
 
 
 def _umask() -> int:
@@ -271,6 +282,72 @@ def atomic_write_text(path: str | Path, text: str) -> None:
         tmp.write_text(text, encoding="utf-8")
 
 
+def sidecar_path(path: str | Path) -> Path:
+    """Where the provenance of a file without a place for metadata goes.
+
+    Parameters
+    ----------
+    path : str or Path
+        The output file.
+
+    Returns
+    -------
+    Path
+        ``<path>.provenance.json`` beside it.
+    """
+    path = Path(path)
+    return path.with_name(path.name + ".provenance.json")
+
+
+def write_sidecar(path: str | Path, record: dict) -> Path:
+    """Write ``record`` as JSON beside ``path`` (:func:`sidecar_path`), atomically.
+
+    Parameters
+    ----------
+    path : str or Path
+        The output file the record describes.
+    record : dict
+        The provenance record (:func:`buccalmass.provenance.provenance`).
+
+    Returns
+    -------
+    Path
+        The sidecar written.
+    """
+    side = sidecar_path(path)
+    atomic_write_text(side, json.dumps(record, indent=2) + "\n")
+    return side
+
+
+@contextlib.contextmanager
+def atomic_path_with_sidecar(path: str | Path, record: dict | None) -> Iterator[Path]:
+    """:func:`atomic_path` for ``path`` plus its provenance sidecar: both or neither.
+
+    The sidecar (:func:`sidecar_path`) is written from ``record`` and both are renamed into
+    place when the block ends without an exception.
+
+    Parameters
+    ----------
+    path : str or Path
+        The output file.
+    record : dict or None
+        The provenance record (:func:`buccalmass.provenance.provenance`); ``None`` writes
+        ``path`` alone.
+
+    Yields
+    ------
+    Path
+        The temporary path to write ``path`` to.
+    """
+    if record is None:
+        with atomic_path(path) as tmp:
+            yield tmp
+        return
+    with atomic_path(sidecar_path(path)) as side_tmp, atomic_path(path) as tmp:
+        side_tmp.write_text(json.dumps(record, indent=2) + "\n", encoding="utf-8")
+        yield tmp
+
+
 def _csv_columns() -> tuple[str, ...]:
     from .schema import LOOP_COURSES, TIME_COURSES
 
@@ -331,8 +408,6 @@ def write_run(ds, path: str | Path, provenance: dict | None = None) -> None:
     path = Path(path)
     suffix = path.suffix.lower()
     if suffix == ".csv":
-        from .provenance import atomic_path_with_sidecar
-
         if isinstance(ds, dict):
             text = _csv_text(arrays_to_columns(ds))
         else:

@@ -14,7 +14,7 @@ Use :func:`provenance` to build the record, then the helper for the format:
 * JSON (``summary.json``): ``summary["provenance"] = record``;
 * Markdown (``report.md``): ``provenance_markdown(record)``;
 * CSV and other files without a place for metadata: a sidecar JSON file
-  ``<file>.provenance.json`` beside them, :func:`write_sidecar` (atomic).
+  ``<file>.provenance.json`` beside them, :func:`buccalmass.io.write_sidecar` (atomic).
 
 The command line is the one :func:`buccalmass.cli.main` received
 (:func:`set_command_line`); from Python it is the process's own (``python script.py ...``).
@@ -31,21 +31,17 @@ Examples
 
 from __future__ import annotations
 
-import contextlib
 import json
 import shlex
 import sys
 from pathlib import Path
-from typing import Any, Iterator, Sequence
+from typing import Any, Sequence
 
 __all__ = [
     "provenance",
     "changed_parameters",
     "provenance_attrs",
     "provenance_markdown",
-    "write_sidecar",
-    "atomic_path_with_sidecar",
-    "sidecar_path",
     "set_command_line",
     "command_line",
 ]
@@ -143,37 +139,3 @@ def provenance_markdown(record: dict[str, Any]) -> str:
         lines.append("- parameters changed from the defaults:")
         lines += [f"  - `{n}` = {e['value']:.6g} {e['unit']} (default {e['default']:.6g})" for n, e in changed.items()]
     return "\n".join(lines) + "\n"
-
-
-def sidecar_path(path: str | Path) -> Path:
-    """``<path>.provenance.json``: where the provenance of a file without metadata goes."""
-    path = Path(path)
-    return path.with_name(path.name + ".provenance.json")
-
-
-def write_sidecar(path: str | Path, record: dict[str, Any]) -> Path:
-    """Write ``record`` as JSON beside ``path`` (:func:`sidecar_path`), atomically; return its path."""
-    from .io import atomic_write_text
-
-    side = sidecar_path(path)
-    atomic_write_text(side, json.dumps(record, indent=2) + "\n")
-    return side
-
-
-@contextlib.contextmanager
-def atomic_path_with_sidecar(path: str | Path, record: dict[str, Any] | None) -> Iterator[Path]:
-    """:func:`buccalmass.io.atomic_path` for ``path`` plus its provenance sidecar: both or neither.
-
-    Yields the temporary path to write ``path`` to; the sidecar (:func:`sidecar_path`)
-    is written from ``record`` and both are renamed into place when the block ends
-    without an exception.  ``record=None`` writes ``path`` alone.
-    """
-    from .io import atomic_path
-
-    if record is None:
-        with atomic_path(path) as tmp:
-            yield tmp
-        return
-    with atomic_path(sidecar_path(path)) as side_tmp, atomic_path(path) as tmp:
-        side_tmp.write_text(json.dumps(record, indent=2) + "\n", encoding="utf-8")
-        yield tmp

@@ -129,7 +129,7 @@ class Stimulus:
         ``provenance`` (:func:`buccalmass.provenance.provenance`) is written beside it
         as ``<file>.provenance.json``.
         """
-        from .provenance import atomic_path_with_sidecar
+        from .io import atomic_path_with_sidecar
 
         with atomic_path_with_sidecar(path, provenance) as tmp:
             tmp.write_text(self.to_frame().to_csv(index=False, float_format="%.17g"), encoding="utf-8")

@@ -36,7 +36,7 @@ def check_outputs(out: Path) -> None:
 def write_closed_loop(ds: xr.Dataset, out: Path, provenance: dict | None = None) -> list[Path]:
     """Write a single closed-loop run (all or nothing) with its ``provenance``
     (:func:`buccalmass.provenance.provenance`); returns the files written."""
-    from ..provenance import sidecar_path
+    from ..io import sidecar_path
     from .run import event_table
 
     out = Path(out)

@@ -351,7 +351,7 @@ def write_recording(recording: Recording, path: str | Path, provenance: dict | N
     single-column AnalogSignal per channel, readable by :func:`read_recording`.
     ``provenance`` goes beside the file as ``<file>.provenance.json``.
     """
-    from ..provenance import atomic_path_with_sidecar
+    from ..io import atomic_path_with_sidecar
 
     path = Path(path)
     suffix = path.suffix.lower()
@@ -406,7 +406,7 @@ def synth_file(
         try:
             atomic_write_text(truth_path, truth_text)
         except BaseException:
-            from ..provenance import sidecar_path
+            from ..io import sidecar_path
 
             Path(out_path).unlink(missing_ok=True)  # both or neither
             sidecar_path(out_path).unlink(missing_ok=True)

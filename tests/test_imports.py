@@ -1,4 +1,4 @@
-"""The package's import graph: no cycles, and every module importable on its own.
+"""The package's import graph: no cycles, no arrow up the layers, every module importable alone.
 
 The graph is read from the source (:mod:`ast`): every ``import`` of a buccalmass module,
 at module level or inside a function (a lazy import is still a dependency), except those
@@ -7,6 +7,9 @@ under ``if TYPE_CHECKING:`` (annotations only) and those of a module's own paren
 
 :data:`KNOWN` lists the edges that still close a cycle, each with the module's owner and the
 fix; the lead removes an entry once the fix is merged, and the test then keeps it out.
+
+:data:`LAYERS` declares each module's layer (README, "Layout"); a module imports only from its
+own layer or a lower one.
 """
 
 import ast
@@ -21,6 +24,54 @@ ROOT = Path(__file__).resolve().parents[1] / "src" / "buccalmass"
 
 #: Edges (importer, imported) that close a cycle today, and the fix.
 KNOWN: dict = {}
+
+
+#: The layers, lowest first, and the modules of each (a package's entry covers its modules, the
+#: longest matching name wins).  A module imports only from its own layer or a lower one.
+LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
+    # plumbing without physics: errors, signals, worker threads, progress, the compile cache, paper data
+    ("base", ("errors", "signals", "threads", "progress", "compiled", "reference")),
+    # the physics and its parameters
+    ("model", ("params", "geometry", "muscle", "hinge", "forces", "dynamics")),
+    # one entry point (solve), its solvers and compiled kernels, inputs, output schema, checks, files
+    ("engine", (
+        "dopri", "solvers", "solve", "schema", "status", "stimulus", "timegrid", "summary", "checks",
+        "budget", "io", "provenance",
+        "control", "control.spec", "control.logic", "control.loads", "control.kernel", "control.run",
+        "control.reference", "control.io",
+    )),
+    # what is computed from runs: analyses, fits, inference, sweeps, validation, recordings
+    ("analysis", (
+        "analysis", "calibration", "fitting", "inference", "sweeps", "validation", "recordings",
+        "control.cycles", "control.floquet",
+    )),
+    # figures, movies, the explorer and the written reports
+    ("presentation", ("plotting", "movie", "explorer", "reproduce", "validation.report", "control.report")),
+    # the command line: the typer app (cli) and the command bodies (commands)
+    ("commands", ("", "__main__", "cli", "cli_reports", "commands", "control.cli")),
+)
+
+
+def _layer(module: str) -> int:
+    """The index in :data:`LAYERS` of ``module`` (a full name, ``buccalmass.x.y``)."""
+    short = module.removeprefix("buccalmass").removeprefix(".")
+    best, found = -1, None
+    for k, (_, names) in enumerate(LAYERS):
+        for name in names:
+            if (short == name or short.startswith(name + ".")) and len(name) > best:
+                best, found = len(name), k
+    if found is None:
+        raise KeyError(f"{module}: in no layer; add it to LAYERS (tests/test_imports.py) and README's Layout")
+    return found
+
+
+def _upward(edges: dict[str, set[str]]) -> list[str]:
+    """Every import of a module from a higher layer, as text."""
+    names = [n for n, _ in LAYERS]
+    return sorted(
+        f"{a} ({names[_layer(a)]}) imports {b} ({names[_layer(b)]})"
+        for a, targets in edges.items() for b in targets if _layer(b) > _layer(a)
+    )
 
 
 def _module_name(path: Path) -> str:
@@ -117,6 +168,26 @@ def test_known_edges_still_close_their_cycle():
     cycles = _cycles(edges)
     for importer, imported in KNOWN:
         assert any(importer in c and imported in c for c in cycles), f"{importer} -> {imported} closes no cycle now"
+
+
+def test_every_module_has_a_layer():
+    names = [n for n, _ in LAYERS]
+    assert {_module_name(ROOT / "fitting.py"), "buccalmass.plotting.fit"} <= set(MODULES)  # the map's names are modules
+    assert [names[_layer(m)] for m in ("buccalmass.hinge", "buccalmass.control.run", "buccalmass.control.floquet",
+                                       "buccalmass.validation.report", "buccalmass")] == [
+        "model", "engine", "analysis", "presentation", "commands"]  # the longest matching entry wins
+    for name in MODULES:
+        _layer(name)  # raises for a module in no layer
+
+
+def test_the_layering_finds_a_planted_upward_import():
+    assert _upward({"buccalmass.muscle": {"buccalmass.solve"}, "buccalmass.solve": {"buccalmass.muscle"}}) == [
+        "buccalmass.muscle (model) imports buccalmass.solve (engine)"]
+
+
+def test_no_module_imports_from_a_higher_layer():
+    edges = {name: _imports(name, path) for name, path in MODULES.items()}
+    assert _upward(edges) == []
 
 
 @pytest.mark.slow

@@ -200,7 +200,7 @@ def test_library_warnings_are_one_line_once():
 
 def test_equilibria_text_has_one_labelled_coordinate_per_line():
     from buccalmass.analysis.equilibria import equilibria_report
-    from buccalmass.cli_reports import format_equilibria_report
+    from buccalmass.commands.equilibria import format_equilibria_report
     from buccalmass.params import Parameters
 
     text = format_equilibria_report(equilibria_report(0.0, 0.8, Parameters.default()))
@@ -240,14 +240,14 @@ def test_compile_notice_once_terminal_or_not(monkeypatch, capsys):
     """With a cold cache the notice goes to standard error (here captured: not a terminal), once per process."""
     import threading
 
-    import buccalmass.cli as cli
+    import buccalmass.commands.common as cli
     import buccalmass.compiled as compiled
 
     monkeypatch.setattr(compiled, "cache_is_cold", lambda *a, **k: True)
     monkeypatch.setattr(cli, "_compile_notice_shown", False)
     for _ in range(2):
         printed = threading.Event()
-        with cli._compile_notice(delay_s=0.0):
+        with cli.compile_notice(delay_s=0.0):
             for _ in range(1000):  # wait for the timer's thread (a readiness check, not a timing)
                 if cli._compile_notice_shown:
                     printed.set()
@@ -258,12 +258,12 @@ def test_compile_notice_once_terminal_or_not(monkeypatch, capsys):
 
 
 def test_compile_notice_waits_for_a_cold_cache(monkeypatch, capsys):
-    import buccalmass.cli as cli
+    import buccalmass.commands.common as cli
     import buccalmass.compiled as compiled
 
     monkeypatch.setattr(compiled, "cache_is_cold", lambda *a, **k: False)
     monkeypatch.setattr(cli, "_compile_notice_shown", False)
-    with cli._compile_notice(delay_s=0.0):
+    with cli.compile_notice(delay_s=0.0):
         pass
     assert capsys.readouterr().err == "" and not cli._compile_notice_shown
 
@@ -275,7 +275,7 @@ def test_a_first_run_says_it_compiles_in_a_log(tmp_path):
     proc = subprocess.run([sys.executable, "-m", "buccalmass", "simulate", "--pulses", "i2=20@0-1", "--quasi-static", "--out", "r.nc"],
                           env=env, cwd=tmp_path, capture_output=True, text=True, timeout=900)
     assert proc.returncode == 0, proc.stderr
-    from buccalmass.cli import COMPILE_NOTICE
+    from buccalmass.commands.common import COMPILE_NOTICE
 
     assert proc.stderr == COMPILE_NOTICE + "\n"
 

@@ -8,7 +8,7 @@ import pytest
 
 from buccalmass.analysis import equilibria as E
 from buccalmass.analysis import equilibrium_figures as F
-from buccalmass.cli_reports import format_equilibria_report
+from buccalmass.commands.equilibria import format_equilibria_report
 from buccalmass.errors import InputError
 from buccalmass.params import Parameters
 
@@ -138,7 +138,7 @@ def test_plots_return_figures():
 
 def test_fig7b_reached_from_rest_first_then_the_zone():
     from buccalmass.analysis.equilibria import equilibria_report, maximal_activations
-    from buccalmass.cli_reports import format_equilibria_report
+    from buccalmass.commands.equilibria import format_equilibria_report
 
     a2, _ = maximal_activations()
     report = equilibria_report(a2, 0.0)

@@ -23,7 +23,16 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1] / "src" / "buccalmass"
 
 #: Edges (importer, imported) that close a cycle today, and the fix.
-KNOWN: dict = {}
+KNOWN = {
+    ("buccalmass.commands.cycle", "buccalmass.cli"): (
+        "commands/cycle.py (i26-cycle) declares its options and registers itself on cli.app: move its options into "
+        "cli.py (a `cycle` function that calls commands.cycle.run) as for the other commands"
+    ),
+    ("buccalmass.commands.continuation", "buccalmass.cli"): (
+        "commands/continuation.py (i26-cycle) declares its options and registers itself on cli.app: move its options "
+        "into cli.py (a `continue` function that calls commands.continuation.run) as for the other commands"
+    ),
+}
 
 
 #: The layers, lowest first, and the modules of each (a package's entry covers its modules, the
@@ -48,7 +57,7 @@ LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
     # figures, movies, the explorer and the written reports
     ("presentation", ("plotting", "movie", "explorer", "reproduce", "validation.report", "control.report")),
     # the command line: the typer app (cli) and the command bodies (commands)
-    ("commands", ("", "__main__", "cli", "cli_reports", "commands", "control.cli")),
+    ("commands", ("", "__main__", "cli", "commands", "control.cli")),
 )
 
 
@@ -114,6 +123,8 @@ def _imports(name: str, path: Path) -> set[str]:
                 add(target, [alias.name])
 
     Visitor().visit(ast.parse(path.read_text(encoding="utf-8")))
+    if name == "buccalmass.cli":  # cli imports each command's module by its name when it runs (cli._call)
+        found |= {m for m in MODULES if m.startswith("buccalmass.commands.")}
     ancestors = {".".join(name.split(".")[:k]) for k in range(1, name.count(".") + 1)}
     return {m for m in found if m != name and m not in ancestors}
 

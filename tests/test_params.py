@@ -35,7 +35,7 @@ def test_printed_differs_only_where_documented():
     ],
 )
 def test_bad_assignments(text, message):
-    from buccalmass.cli import parse_set
+    from buccalmass.commands.common import parse_set
 
     with pytest.raises(InputError, match=message):
         parse_set([text])

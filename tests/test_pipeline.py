@@ -194,7 +194,7 @@ def test_default_run_accepts_the_converted_bite_of_issue_8(tmp_path, capsys):
 def test_form_difference_is_a_warning_naming_the_time():
     import xarray as xr
 
-    from buccalmass.cli import _run_line
+    from buccalmass.commands.simulate import run_line as _run_line
 
     def line(diff):
         ds = xr.Dataset({"x_m": ("time", np.zeros(3)), "peak_protraction_bml": 0.3, "peak_time_s": 4.0,

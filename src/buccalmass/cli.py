@@ -1,24 +1,25 @@
-"""The ``buccalmass`` command line.  It only parses, loads, calls and writes.
+"""The ``buccalmass`` command line: the typer app, each command's options, and the entry point.
 
-Every problem with what the user gave (files, values) and every run that fails
-its self-checks ends with one line on standard error and exit code 2; nothing
-is written in that case (all output is atomic).
+This module only wires: every command function here declares its options and hands them to
+``buccalmass.commands.<name>.run``, which checks the input, calls the package and writes and
+prints the output (imported when the command runs, so ``--help`` loads none of it).
+:func:`main` turns every problem with what the user gave (files, values) and every run that
+fails its self-checks into one line on standard error and exit code 2; nothing is written in
+that case (all output is atomic).
 """
 
 from __future__ import annotations
 
-import contextlib
-import json
-import math
+import importlib
 import os
 import sys
 from enum import Enum
 from pathlib import Path
-from typing import Iterator, List, Optional
+from typing import List, Optional
 
 import typer
 
-from .errors import BuccalmassError, InputError
+from .errors import BuccalmassError
 
 app = typer.Typer(
     add_completion=False,
@@ -28,6 +29,8 @@ app = typer.Typer(
     rich_markup_mode=None,
     help="Kinetic model of the Aplysia buccal mass (Sutton et al. 2004, Biol Cybern 91:333).",
 )
+
+EXIT_USER_ERROR = 2
 
 
 def _print_version(value: bool) -> None:
@@ -44,60 +47,18 @@ def _root(
 ) -> None:
     """Kinetic model of the Aplysia buccal mass (Sutton et al. 2004, Biol Cybern 91:333)."""
 
-EXIT_USER_ERROR = 2
+
+def _call(command: str, **options) -> None:
+    """Run ``buccalmass.commands.<command>.run(**options)``; ``options`` are the command
+    function's parameters (its ``locals()`` before anything else is bound)."""
+    importlib.import_module(f".commands.{command}", __package__).run(**options)
 
 
-def parse_set(assignments: List[str]) -> dict:
-    """The ``--set NAME=VALUE`` options as ``{name: value}`` [SI units], each name known and each
-    value within its allowed range (:data:`buccalmass.params.SPECS`).
+class Behaviour(str, Enum):
+    """The behaviours ``synth`` writes a recording of."""
 
-    Parameters
-    ----------
-    assignments : list of str
-        ``NAME=VALUE`` texts, in the order given (a later one wins).
-
-    Returns
-    -------
-    dict
-        ``{name: value}`` [the parameter's SI unit].
-    """
-    from .params import SPECS, _unknown
-
-    changes: dict = {}
-    for text in assignments:
-        name, sep, value = text.partition("=")
-        name = name.strip()
-        if not sep or not name:
-            raise InputError(f"--set {text!r}: expected NAME=VALUE")
-        if name not in SPECS:
-            raise InputError(_unknown(name, prefix="--set "))
-        changes[name] = SPECS[name].check(value.strip(), where="--set ")
-    return changes
-
-
-def _params(set_values: Optional[List[str]], params_file: Optional[Path]):
-    """The defaults, then ``--params FILE``'s overrides, then the ``--set`` options."""
-    from .params import Parameters
-
-    params = Parameters.default()
-    if params_file is not None:
-        params = Parameters.from_file(params_file, params)
-    return params.replace(**parse_set(set_values or []))
-
-
-def _check_out(path: Path, suffixes: tuple[str, ...], option: str = "--out", inputs: tuple = ()) -> None:
-    """Fail now, before any work, if ``path`` cannot be the output."""
-    from .io import check_writable
-
-    if path.suffix.lower() not in suffixes:
-        raise InputError(f"{option} {path}: use one of {', '.join(suffixes)}")
-    for given in inputs:
-        if given is not None and Path(given).exists() and path.exists() and path.resolve() == Path(given).resolve():
-            raise InputError(f"{option} {path}: is also an input file; choose another output")
-    try:
-        check_writable(path)
-    except InputError as exc:
-        raise InputError(f"{option} {exc}") from None
+    bite = "bite"
+    swallow = "swallow"
 
 
 @app.command()
@@ -127,101 +88,7 @@ def simulate(
     max_memory: str = typer.Option("1GB", "--max-memory", help="Refuse a run whose output would need more memory than this (e.g. 4GB)."),
 ) -> None:
     """Simulate the model from stimulation frequencies, a recording, or a closed-loop controller."""
-    from .io import write_run
-    from .progress import progress_bar
-    from .solve import SaveAt, Tolerances
-    from .solve import simulate as run_simulation
-
-    try:
-        tolerances = Tolerances(rtol)
-    except InputError as exc:
-        raise InputError(f"--rtol: {exc}") from None
-    try:
-        save = SaveAt(dt=output_interval)
-    except InputError as exc:
-        raise InputError(f"--dt: {exc}") from None
-
-    from .budget import parse_memory
-
-    budget = parse_memory(max_memory)
-    _check_out(out, (".csv", ".nc"), inputs=(stimulus, recording, params_file, controller, load))
-    if duration is not None and not (math.isfinite(duration) and duration > 0):
-        raise InputError(f"--duration must be a positive number of seconds, got {duration!r}")
-    if controller is not None or load is not None:
-        from .control.cli import simulate_controller
-
-        given = [name for name, v in (("--stimulus", stimulus), ("--pulses", pulses), ("--recording", recording)) if v is not None]
-        if controller is None or given:
-            raise InputError("--controller replaces --stimulus/--pulses/--recording (and --load needs --controller)")
-        if duration is not None:
-            _check_run_size(duration, output_interval, out, budget)
-        typer.echo(simulate_controller(controller, load, duration, _params(set_values, params_file), out, rtol, output_interval))
-        return
-    given = [name for name, v in (("--stimulus", stimulus), ("--pulses", pulses), ("--recording", recording)) if v is not None]
-    if len(given) != 1:
-        raise InputError("give exactly one of --stimulus, --pulses, --recording")
-    params = _params(set_values, params_file)
-    if stimulus is not None:
-        from .stimulus import read_stimulus_csv
-
-        stim = read_stimulus_csv(stimulus)
-    elif pulses is not None:
-        from .stimulus import parse_pulses
-
-        try:
-            stim = parse_pulses(pulses)
-        except InputError as exc:
-            raise InputError(f"--pulses {str(exc).removeprefix('pulses: ')}") from None
-    else:
-        if emg is None or eng is None:
-            raise InputError("--recording needs --emg CHANNEL and --eng CHANNEL")
-        from .recordings.convert import recording_to_stimulus
-        from .recordings.readers import read_recording
-
-        rec = read_recording(recording, emg=emg, eng=eng)
-        stim, _ = recording_to_stimulus(rec, emg, eng)
-    if duration is not None and not (math.isfinite(duration) and duration > 0):
-        raise InputError(f"--duration must be a positive number of seconds, got {duration!r}")
-    form = "quasi-static" if quasi_static else "full"
-    _check_run_size(duration if duration is not None else stim.end_s, output_interval, out, budget)
-    with _compile_notice(), progress_bar("simulating") as progress:
-        # a CSV is written from the run's arrays: no xarray (nor pandas) imported for it
-        ds = run_simulation(stim, params, form=form, tolerances=tolerances, save=save, duration=duration, progress=progress,
-                            output="arrays" if out.suffix.lower() == ".csv" else "dataset")
-    from .provenance import provenance
-
-    write_run(ds, out, provenance(params))
-    typer.echo(_run_line(out, ds, form))
-
-
-def _check_run_size(duration_s: float, dt_s: float, out: Path, budget_bytes: int) -> None:
-    """Before any work: the output of ``duration_s`` [s] every ``dt_s`` [s] fits ``--max-memory``
-    and is fine enough for the summary read from its samples (:mod:`buccalmass.budget`)."""
-    from .budget import check_output_memory, check_summary_grid
-
-    if duration_s <= 0:
-        return  # no length: the engine's own message ("give a duration")
-    check_output_memory(duration_s, dt_s, out.suffix, budget_bytes, what=f"the {out.suffix} output")
-    check_summary_grid(duration_s, dt_s)
-
-
-def _run_line(out: Path, ds, form: str | None = None) -> str:
-    """The summary line of ``simulate``, with a warning where the two forms part;
-    ``ds`` the run's Dataset or its arrays (``simulate(..., output="arrays")``)."""
-    from .checks import FORM_DIFFERENCE_NOTICE_BML
-
-    value = lambda name: float(ds[name].item() if hasattr(ds[name], "item") else ds[name])
-    line = (
-        f"{out}: {ds['time'].size} samples, {form or ds.attrs['form']} form, "
-        f"peak protraction {value('peak_protraction_bml'):.4f} BML at {value('peak_time_s'):.3f} s"
-    )
-    diff = value("form_difference_bml")
-    if diff > FORM_DIFFERENCE_NOTICE_BML:
-        line += (
-            f"; warning: the quasi-static form differs by up to {diff:.3g} BML (more than {FORM_DIFFERENCE_NOTICE_BML:g} "
-            f"from t = {value('form_difference_time_s'):.3f} s; both integrated accurately: the forms part, e.g. near the unstable equilibrium)"
-        )
-    return line
+    _call("simulate", **locals())
 
 
 @app.command()
@@ -230,26 +97,7 @@ def params(
     printed: bool = typer.Option(False, "--printed", help="Table 1 exactly as printed (misprints included)."),
 ) -> None:
     """Print every parameter with its value, unit and source (the names --set takes)."""
-    from .params import Parameters
-
-    table = (Parameters.printed() if printed else Parameters.default()).table()
-    if as_json:
-        typer.echo(json.dumps(table, indent=2))
-        return
-    from rich.console import Console
-    from rich.table import Table
-
-    title = (
-        "Table 1 as printed in the paper (misprints included; SI units) - not the defaults"
-        if printed
-        else "buccalmass parameters: the defaults (SI units; Table 1 corrected, docs/model.md)"
-    )
-    t = Table(title=title)
-    for col in ("name", "symbol", "value", "unit", "source"):
-        t.add_column(col, overflow="fold")
-    for name, e in table.items():
-        t.add_row(name, e["symbol"], f"{e['value']:.6g}", e["unit"], e["source"])
-    Console(width=max(160, Console().width)).print(t)
+    _call("params", **locals())
 
 
 @app.command()
@@ -259,15 +107,7 @@ def reproduce(
     params_file: Optional[Path] = typer.Option(None, "--params", help="JSON/TOML file of parameter overrides."),
 ) -> None:
     """Reproduce the paper's analyses (Figs 4-7): figures, report.md, summary.json."""
-    from .io import check_writable
-    from .provenance import provenance
-    from .reproduce import run_reproduction
-
-    check_writable(out, directory=True)
-    params = _params(set_values, params_file)
-    with _compile_notice():
-        summary = run_reproduction(out, params, provenance=provenance(params))
-    typer.echo(f"{out}/: report.md, summary.json and {len(summary['figures'])} figures written")
+    _call("reproduce", **locals())
 
 
 @app.command()
@@ -279,25 +119,7 @@ def validate(
     params_file: Optional[Path] = typer.Option(None, "--params", help="JSON/TOML file of parameter overrides."),
 ) -> None:
     """The model against published animal measurements: equivalence tests (TOST), a table and a figure per metric."""
-    from .io import check_writable
-    from .provenance import provenance
-    from .validation.animals import load_data
-    from .validation.report import run_validation
-
-    check_writable(out, directory=True)
-    for path in data or []:
-        load_data(path)  # a bad file fails now, before any work
-    params = _params(set_values, params_file)
-    with _compile_notice():
-        result = run_validation(out, params, data or [], provenance=provenance(params))
-    c = result["counts"]
-    typer.echo(f"{out}/: validation.md, validation.json and {len(result['figures'])} figures written "
-               f"({c['equivalent']} equivalent, {c['not_equivalent']} not equivalent, {c['not_tested']} not tested)")
-
-
-class Behaviour(str, Enum):
-    bite = "bite"
-    swallow = "swallow"
+    _call("validate", **locals())
 
 
 @app.command()
@@ -317,37 +139,7 @@ def convert(
     plot: Optional[Path] = typer.Option(None, "--plot", help="Also write a PNG of the ENG with the sorted spikes."),
 ) -> None:
     """Convert an I2 EMG + BN2 ENG recording to a stimulus CSV (paper §2.8)."""
-    from .recordings.convert import convert_file
-
-    _check_out(out, (".csv",), inputs=(recording, windows))
-    if plot is not None:
-        _check_out(plot, (".png",), "--plot", inputs=(recording, windows, out))
-    from .provenance import provenance
-
-    diag = convert_file(
-        recording, out, emg, eng, provenance=provenance(),
-        eng_classes=tuple(classes) if classes else ("large",),
-        windows_yaml=windows, windows_dataset=dataset, threshold_sd=threshold_sd, max_isi_s=max_isi,
-        emg_scale_hz_per_mv=emg_scale, emg_smoothing_s=emg_smoothing, bin_s=bin_s,
-    )
-    if plot is not None:
-        from .io import atomic_path
-        from .plotting.spikes import plot_spike_sorting
-        from .recordings.readers import read_recording
-
-        try:
-            rec = read_recording(recording, emg=emg, eng=eng)
-            fig = plot_spike_sorting(rec.channels[diag.eng_channel], diag.detection, title=str(recording))
-            with atomic_path(plot) as tmp:
-                fig.savefig(tmp, format="png", dpi=120)
-        except BaseException:
-            from .io import sidecar_path
-
-            out.unlink(missing_ok=True)  # all or nothing
-            sidecar_path(out).unlink(missing_ok=True)
-            raise
-    counts = ", ".join(f"{k or 'unsorted'} {v}" for k, v in diag.spike_counts.items())
-    typer.echo(f"{out}: I2 up to {diag.i2_peak_hz:.1f} Hz, I1/I3 up to {diag.i1i3_peak_hz:.1f} Hz; spikes: {counts}")
+    _call("convert", **locals())
 
 
 @app.command()
@@ -358,17 +150,7 @@ def synth(
     truth: Optional[Path] = typer.Option(None, "--truth", help="Also write the ground truth as JSON."),
 ) -> None:
     """Write a synthetic I2 EMG + BN2 ENG recording of a bite or a swallow."""
-    from .recordings.synth import EMG_CHANNEL, ENG_CHANNEL, synth_file
-
-    if seed < 0:
-        raise InputError(f"--seed {seed}: must be a whole number >= 0")
-    _check_out(out, (".csv", ".mat"))
-    if truth is not None:
-        _check_out(truth, (".json",), "--truth", inputs=(out,))
-    from .provenance import provenance
-
-    synth_file(behaviour.value, seed, out, truth_path=truth, provenance=provenance())
-    typer.echo(f"{out}: synthetic {behaviour.value} (seed {seed}); channels {EMG_CHANNEL}, {ENG_CHANNEL}")
+    _call("synth", behaviour=behaviour.value, seed=seed, out=out, truth=truth)
 
 
 @app.command()
@@ -379,24 +161,7 @@ def equilibria(
     set_values: Optional[List[str]] = typer.Option(None, "--set", help="Change a parameter: NAME=VALUE."),
 ) -> None:
     """Every equilibrium and zone of neutral stability at constant activations, with stability."""
-    from .analysis.equilibria import equilibria_report
-    from .cli_reports import format_equilibria_report
-
-    params = _params(set_values, None)
-    act_i2, act_i1i3 = _activation(i2, "--i2"), _activation(i1i3, "--i1i3")
-    with _compile_notice():
-        report = equilibria_report(act_i2, act_i1i3, params)
-    typer.echo(json.dumps(report, indent=2) if as_json else format_equilibria_report(report))
-
-
-def _activation(text: str, option: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise InputError(f"{option} {text!r}: not a number (an activation between 0 and 1)") from None
-    if not (0.0 <= value <= 1.0):
-        raise InputError(f"{option} {text}: activation must be between 0 and 1")
-    return value
+    _call("equilibria", **locals())
 
 
 @app.command("timing-map")
@@ -406,31 +171,7 @@ def timing_map(
     set_values: Optional[List[str]] = typer.Option(None, "--set", help="Change a parameter: NAME=VALUE."),
 ) -> None:
     """Peak protraction over I1/I3 onset delay x I1/I3 frequency, with the bite/swallow boundary."""
-    from .analysis.timing import timing_map as compute
-    from .io import atomic_directory, atomic_path, check_writable
-    from .plotting.timing import plot_timing_map
-    from .provenance import provenance, provenance_attrs
-
-    check_writable(out, directory=True)
-    parts = grid.lower().split("x")
-    try:
-        shape = tuple(int(x) for x in parts)
-    except ValueError:
-        raise InputError(f"--grid {grid!r}: expected N or NxM with whole numbers") from None
-    params = _params(set_values, None)
-    from .progress import progress_bar
-
-    with _compile_notice(), progress_bar("timing map", delay_s=0.0) as progress:
-        ds = compute(shape[0] if len(shape) == 1 else shape, params, progress=progress)
-    ds.attrs.update(provenance_attrs(provenance(params)))
-    figure = plot_timing_map(ds)
-    with atomic_directory(out) as folder:
-        with atomic_path(folder / "timing_map.png") as tmp:
-            figure.savefig(tmp, format="png", dpi=120)
-        with atomic_path(folder / "timing_map.nc") as tmp:
-            ds.to_netcdf(tmp)
-    grid_text = " x ".join(str(n) for n in ds.sizes.values()) + f" grid over {', '.join(map(str, ds.sizes))}"
-    typer.echo(f"{out}/: timing_map.png, timing_map.nc ({grid_text})")
+    _call("timing_map", **locals())
 
 
 @app.command()
@@ -440,96 +181,108 @@ def bifurcation(
     set_values: Optional[List[str]] = typer.Option(None, "--set", help="Change a parameter: NAME=VALUE."),
 ) -> None:
     """Equilibria as I2 activation grows at several I1/I3 levels, and the reverse, folds marked."""
-    from .analysis.equilibrium_figures import bifurcation as compute
-    from .io import atomic_directory, atomic_path, check_writable
-    from .plotting.bifurcation import plot_bifurcation
-    from .provenance import provenance, provenance_attrs
-
-    check_writable(out, directory=True)
-    held = tuple(_activation(text.strip(), "--levels") for text in levels.split(",") if text.strip())
-    if not held:
-        raise InputError("--levels: give at least one activation between 0 and 1")
-    params = _params(set_values, None)
-    with _compile_notice():
-        sweeps = {sweep: compute(params, sweep=sweep, levels=held) for sweep in ("i2", "i1i3")}
-    figure = plot_bifurcation(sweeps["i2"], sweeps["i1i3"])
-    attrs = provenance_attrs(provenance(params))
-    with atomic_directory(out) as folder:
-        with atomic_path(folder / "bifurcation.png") as tmp:
-            figure.savefig(tmp, format="png", dpi=110)
-        for sweep, ds in sweeps.items():
-            ds.attrs.update(attrs)
-            with atomic_path(folder / f"bifurcation_{sweep}.nc") as tmp:
-                ds.to_netcdf(tmp, engine="h5netcdf")
-    typer.echo(f"{out}/: bifurcation.png, bifurcation_i2.nc, bifurcation_i1i3.nc")
+    _call("bifurcation", **locals())
 
 
-#: The notice :func:`_compile_notice` prints (once per process).
-COMPILE_NOTICE = "buccalmass: compiling the model, first run only (about half a minute)..."
-_compile_notice_shown = False
+@app.command("fit")
+def fit_command(
+    data: List[Path] = typer.Option(..., "--data", help="Measured trace CSV: time_s and x_m (m) or x_mm (mm); a simulate CSV as it is. Repeat for several traces."),
+    stimulus: Optional[List[Path]] = typer.Option(None, "--stimulus", help="Stimulus CSV (time_s,i2_hz,i1i3_hz) of each --data, in the same order."),
+    pulses: Optional[List[str]] = typer.Option(None, "--pulses", help="Inline pulses of each --data, in the same order, e.g. 'i2=20@0-5;i1i3=20@3-8.5'."),
+    free: List[str] = typer.Option(..., "--free", help="Parameter to fit: NAME or NAME=LOW:HIGH (SI units; default bounds: its allowed range). Repeat."),
+    offset: bool = typer.Option(False, "--offset", help="Also fit one constant position offset shared by all traces (unknown landmark), reported in mm."),
+    out: Path = typer.Option(..., "--out", help="Folder for fit.json, fit.png, params.json."),
+    set_values: Optional[List[str]] = typer.Option(None, "--set", help="Change a fixed parameter: NAME=VALUE (SI units)."),
+    params_file: Optional[Path] = typer.Option(None, "--params", help="JSON/TOML file of parameter overrides (the fixed values and the start)."),
+    starts: int = typer.Option(16, "--starts", help="Sobol starts over the bounds (rounded up to a power of two)."),
+    seed: int = typer.Option(0, "--seed", help="Seed of the Sobol starts (reproducible)."),
+) -> None:
+    """Fit parameters to measured odontophore kinematics, with standard errors, profile-likelihood intervals and identifiability."""
+    _call("fit", **locals())
 
 
-@contextlib.contextmanager
-def _compile_notice(delay_s: float = 1.0) -> Iterator[None]:
-    """Around the model's work: if the compiled model is not built yet (first run, or after a
-    code change), say so on standard error, terminal or log, once the work has gone on for
-    ``delay_s`` [s], and once per process.  Not at once, so that an error the work finds in its
-    first moments is still the only line printed.
+@app.command("animate")
+def animate(
+    run_file: Optional[Path] = typer.Argument(None, help="A run written by `buccalmass simulate` (.nc or .csv)."),
+    out: Path = typer.Option(..., "--out", help="Movie to write: .mp4 (H.264, imageio-ffmpeg's ffmpeg) or .gif (Pillow)."),
+    stimulus: Optional[Path] = typer.Option(None, "--stimulus", help="Simulate this stimulus CSV (time_s,i2_hz,i1i3_hz) first."),
+    pulses: Optional[str] = typer.Option(None, "--pulses", help="Simulate inline square pulses first, e.g. 'i2=20@0-5;i1i3=20@3-8.5'."),
+    duration: Optional[float] = typer.Option(None, "--duration", help="Length of the simulated run [s]; default the stimulus's."),
+    fps: float = typer.Option(25.0, "--fps", help="Movie frames per second [1/s]."),
+    speed: float = typer.Option(1.0, "--speed", help="Model seconds per movie second [-]."),
+    dpi: int = typer.Option(80, "--dpi", help="Resolution: 80 gives 1120 x 480 pixels."),
+    set_values: Optional[List[str]] = typer.Option(None, "--set", help="Change a parameter: NAME=VALUE (SI units); for a run file, the run's."),
+    params_file: Optional[Path] = typer.Option(None, "--params", help="JSON/TOML file of parameter overrides."),
+    max_memory: str = typer.Option("1GB", "--max-memory", help="Refuse a simulated run that would need more memory than this (e.g. 4GB)."),
+) -> None:
+    """Movie of a run: the mid-sagittal cut-through to scale, the displacement trace, the activations.
 
-    Parameters
-    ----------
-    delay_s : float
-        Time the work runs before the notice [s].
+    A stimulus is simulated with the quasi-static form (buccalmass.solve.simulate, compiled, as
+    `buccalmass simulate --quasi-static`).  Frames: duration x fps / speed.
     """
-    import threading
-
-    from .compiled import cache_is_cold
-
-    def notice() -> None:
-        global _compile_notice_shown
-        if not _compile_notice_shown:
-            _compile_notice_shown = True
-            print(COMPILE_NOTICE, file=sys.stderr, flush=True)
-
-    timer = None
-    if not _compile_notice_shown and cache_is_cold():
-        timer = threading.Timer(delay_s, notice)
-        timer.daemon = True
-        timer.start()
-    try:
-        yield
-    finally:
-        if timer is not None:
-            timer.cancel()
+    _call("animate", **locals())
 
 
-def _register_command_modules() -> None:
-    """Import the command modules of :mod:`buccalmass.commands` (each registers itself on ``app``)."""
-    import importlib
-
-    from .commands import COMMAND_MODULES
-
-    for name in COMMAND_MODULES:
-        importlib.import_module(f".commands.{name}", __package__)
-
-
-_register_command_modules()
-
-# `buccalmass infer` (the motor pattern from movement): commands/infer.py registers itself on app
-import importlib as _importlib  # noqa: E402
-
-_importlib.import_module(".commands.infer", __package__)
+@app.command("explore")
+def explore(
+    port: int = typer.Option(5006, "--port", help="Port on 127.0.0.1 to serve the page on."),
+    no_browser: bool = typer.Option(False, "--no-browser", help="Do not open a browser (print the address)."),
+    params_file: Optional[Path] = typer.Option(None, "--params", help="JSON/TOML file of parameter overrides to start from."),
+) -> None:
+    """Explore the model in a browser: sliders, time courses, the cut-through, Fig 7, the timing map."""
+    _call("explore", **locals())
 
 
-# --- the cycle as a dynamical system: `continue` and `cycle` (buccalmass.commands.continuation, .cycle)
-def _register_cycle_commands() -> None:
-    import importlib
+@app.command("sweep")
+def sweep(
+    spec_file: Path = typer.Argument(..., help="Sweep spec (TOML; docs/sweeps.md), or a shipped example's name: sweep-timing, sweep-robustness, sweep-x-on (a closed-loop threshold)."),
+    out: Path = typer.Option(..., "--out", help="Zarr store to write (a folder named *.zarr); resumed if it exists."),
+    scheduler: Optional[str] = typer.Option(None, "--scheduler", help="Run on an existing Dask cluster: tcp://HOST:PORT."),
+    workers: Optional[int] = typer.Option(None, "--workers", help="Worker processes of the local cluster (default: one per core)."),
+    overwrite: bool = typer.Option(False, "--overwrite", help="Replace a store made from a different spec."),
+    chunk_size: Optional[int] = typer.Option(None, "--chunk-size", help="Members per task (default: chosen from the sweep's size)."),
+) -> None:
+    """Run a sweep over parameters and stimulus placeholders on Dask; results in a Zarr store."""
+    _call("sweep", **locals())
 
-    for name in ("continuation", "cycle"):
-        importlib.import_module(f".commands.{name}", __package__)
+
+@app.command("sensitivity")
+def sensitivity(
+    spec_file: Path = typer.Argument(..., help="Sweep spec (TOML) whose [factors] are ranges ([design] gives only the seed), or a shipped example's name: sensitivity-hinge."),
+    method: str = typer.Option("sobol", "--method", help="sobol (Saltelli sampling, S1/ST) or morris (elementary effects)."),
+    out: Path = typer.Option(..., "--out", help="Folder for indices.json, indices.csv, sensitivity.png, samples.zarr."),
+    n: Optional[int] = typer.Option(None, "--n", help="Base samples N (sobol: a power of 2; N(D+2) runs) or trajectories (morris; N(D+1) runs) (default 256 / 64)."),
+    scheduler: Optional[str] = typer.Option(None, "--scheduler", help="Run on an existing Dask cluster: tcp://HOST:PORT."),
+    workers: Optional[int] = typer.Option(None, "--workers", help="Worker processes of the local cluster (default: one per core)."),
+    overwrite: bool = typer.Option(False, "--overwrite", help="Replace samples made from a different spec."),
+) -> None:
+    """Global sensitivity (SALib) of every summary output, its samples run (resumably) on Dask."""
+    _call("sensitivity", **locals())
 
 
-_register_cycle_commands()
+@app.command("infer")
+def infer_command(
+    data: List[Path] = typer.Option(..., "--data", help="Measured trace CSV: time_s and x_m (m) or x_mm (mm); a simulate CSV as it is. Repeat for several traces of one behaviour (one pattern drives each)."),
+    out: Path = typer.Option(..., "--out", help="Folder for infer.json, stimulus.csv, infer.png."),
+    pattern: str = typer.Option("bursts", "--pattern", help="bursts (onset, offset, frequency of each burst) or piecewise (a frequency per interval, roughness penalty by GCV)."),
+    bursts: str = typer.Option("i2=1,i1i3=1", "--bursts", help="Bursts per muscle for --pattern bursts, e.g. i2=1,i1i3=2."),
+    interval: float = typer.Option(0.5, "--interval", help="Interval of --pattern piecewise [s]."),
+    bound: Optional[List[str]] = typer.Option(None, "--bound", help="Bounds of a feature: FEATURE=LOW:HIGH (s or Hz; frequencies within 0-30 Hz), e.g. i2_onset_s=0:2. Repeat."),
+    free: Optional[List[str]] = typer.Option(None, "--free", help="Model parameter fitted jointly: NAME or NAME=LOW:HIGH (SI units). Repeat."),
+    offset: bool = typer.Option(False, "--offset", help="Also fit one constant position offset shared by all traces (unknown landmark)."),
+    set_values: Optional[List[str]] = typer.Option(None, "--set", help="Change a fixed parameter: NAME=VALUE (SI units)."),
+    params_file: Optional[Path] = typer.Option(None, "--params", help="JSON/TOML file of parameter overrides (the fixed values)."),
+    starts: int = typer.Option(32, "--starts", help="Sobol starts over the bounds (rounded up to a power of two)."),
+    seed: int = typer.Option(0, "--seed", help="Seed of the Sobol starts (reproducible)."),
+    profiles: bool = typer.Option(True, "--profiles/--no-profiles", help="Profile-likelihood intervals and verdicts (bursts); --no-profiles: linearised intervals only, faster."),
+) -> None:
+    """Infer the motor pattern (I2 and I1/I3 stimulation) that reproduces measured odontophore kinematics, with intervals and identifiability."""
+    _call("infer", **locals())
+
+
+# `continue` and `cycle` declare their options in their own modules (each registers itself on app)
+for _name in ("continuation", "cycle"):
+    importlib.import_module(f".commands.{_name}", __package__)
 
 
 def _option_value(args: List[str], names: tuple[str, ...]) -> Optional[str]:
@@ -575,7 +328,14 @@ def _usage_error_line(exc, args: List[str]) -> str:
 
 def main(argv: Optional[List[str]] = None) -> None:
     """Entry point: run the app; our errors and the parser's become one line and exit code 2,
-    SIGINT/SIGTERM one line and exit code 130/143 (:mod:`buccalmass.signals`)."""
+    SIGINT/SIGTERM one line and exit code 130/143 (:mod:`buccalmass.signals`).
+
+    Parameters
+    ----------
+    argv : list of str or None
+        The arguments (without the program name); ``None``: the process's command line, and
+        the signal handlers stay installed until it exits.
+    """
     from .provenance import set_command_line
     from .signals import handlers_installed, install_handlers, restore_handlers
 

@@ -3,7 +3,7 @@
 This module finds the equilibria, linearises about them and locates basin
 boundaries; the data of Fig 7 and of the bifurcation diagram are in
 :mod:`buccalmass.analysis.equilibrium_figures`, the text report in
-:mod:`buccalmass.cli_reports`, the reproduction report's rows in
+:mod:`buccalmass.commands.equilibria`, the reproduction report's rows in
 :mod:`buccalmass.reproduce`.
 
 With both activations Act_I2, Act_I1I3 held constant (eq 6c, 0..1), the model is

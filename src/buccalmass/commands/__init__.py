@@ -1,10 +1,9 @@
-"""Sub-commands of the ``buccalmass`` command line that live in modules of their own.
+"""The bodies of the ``buccalmass`` commands: one module per command, each with a ``run``.
 
-Each module here imports :data:`buccalmass.cli.app` and registers its command(s) with
-``@app.command(...)``; :mod:`buccalmass.cli` imports the modules listed in
-:data:`COMMAND_MODULES` once ``app`` exists.  Like the rest of the CLI they only parse,
-load, call and write.
+:mod:`buccalmass.cli` declares every command's options and calls ``run`` of the module of the
+same name with them; ``run`` checks all of the input before any work, calls the package, writes
+the output (atomically) and prints the command's lines.  :mod:`.common` holds what several
+commands share (``--set``/``--params``, output names, the compile notice).  ``continuation``
+(``buccalmass continue``) and ``cycle`` still declare their own options and register themselves
+on :data:`buccalmass.cli.app`.
 """
-
-#: Modules of this package that register commands (imported by buccalmass.cli).
-COMMAND_MODULES: tuple[str, ...] = ("fit", "animate", "explore", "sweep", "sensitivity")

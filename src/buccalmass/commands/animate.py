@@ -7,11 +7,9 @@ import signal
 from pathlib import Path
 from typing import List, Optional
 
-import numpy as np
-
 import typer
 
-from ..cli import _check_out, _params, app
+from .common import check_out, compile_notice, parameters
 from ..errors import InputError
 
 
@@ -19,27 +17,47 @@ def _terminate(signum, frame):  # SIGTERM: unwind (the atomic output removes its
     raise SystemExit(143)
 
 
-@app.command("animate")
-def animate(
-    run_file: Optional[Path] = typer.Argument(None, help="A run written by `buccalmass simulate` (.nc or .csv)."),
-    out: Path = typer.Option(..., "--out", help="Movie to write: .mp4 (H.264, imageio-ffmpeg's ffmpeg) or .gif (Pillow)."),
-    stimulus: Optional[Path] = typer.Option(None, "--stimulus", help="Simulate this stimulus CSV (time_s,i2_hz,i1i3_hz) first."),
-    pulses: Optional[str] = typer.Option(None, "--pulses", help="Simulate inline square pulses first, e.g. 'i2=20@0-5;i1i3=20@3-8.5'."),
-    duration: Optional[float] = typer.Option(None, "--duration", help="Length of the simulated run [s]; default the stimulus's."),
-    fps: float = typer.Option(25.0, "--fps", help="Movie frames per second [1/s]."),
-    speed: float = typer.Option(1.0, "--speed", help="Model seconds per movie second [-]."),
-    dpi: int = typer.Option(80, "--dpi", help="Resolution: 80 gives 1120 x 480 pixels."),
-    set_values: Optional[List[str]] = typer.Option(None, "--set", help="Change a parameter: NAME=VALUE (SI units); for a run file, the run's."),
-    params_file: Optional[Path] = typer.Option(None, "--params", help="JSON/TOML file of parameter overrides."),
-    max_memory: str = typer.Option("1GB", "--max-memory", help="Refuse a simulated run that would need more memory than this (e.g. 4GB)."),
+def run(
+    run_file: Optional[Path],
+    out: Path,
+    stimulus: Optional[Path],
+    pulses: Optional[str],
+    duration: Optional[float],
+    fps: float,
+    speed: float,
+    dpi: int,
+    set_values: Optional[List[str]],
+    params_file: Optional[Path],
+    max_memory: str,
 ) -> None:
-    """Movie of a run: the mid-sagittal cut-through to scale, the displacement trace, the activations.
+    """Check every input (the movie's size before simulating), simulate if asked, write the movie.
 
-    A stimulus is simulated with the quasi-static form (buccalmass.solve.simulate, compiled, as
-    `buccalmass simulate --quasi-static`).  Frames: duration x fps / speed.
+    Parameters
+    ----------
+    run_file : Path or None
+        A run written by ``buccalmass simulate`` (``.nc`` or ``.csv``).
+    out : Path
+        Movie to write: ``.mp4`` or ``.gif``.
+    stimulus : Path or None
+        Stimulus CSV to simulate first.
+    pulses : str or None
+        Inline square pulses to simulate first.
+    duration : float or None
+        Length of the simulated run [s]; ``None``: the stimulus's.
+    fps : float
+        Movie frames per second [1/s].
+    speed : float
+        Model seconds per movie second [-].
+    dpi : int
+        Resolution [dots per inch].
+    set_values : list of str or None
+        ``--set NAME=VALUE`` texts [SI units].
+    params_file : Path or None
+        ``--params`` file of overrides.
+    max_memory : str
+        Memory budget of the simulated run (e.g. ``"4GB"``).
     """
     from ..budget import check_output_memory, parse_memory
-    from ..cli import _compile_notice
     from ..movie import MOVIE_SUFFIXES, SIMULATE_DT_S, check_dpi, frame_times, load_run, simulate_run, write_movie
     from ..progress import progress_bar
 
@@ -47,7 +65,7 @@ def animate(
     given = [n for n, v in (("RUN", run_file), ("--stimulus", stimulus), ("--pulses", pulses)) if v is not None]
     if len(given) != 1:
         raise InputError("give exactly one of RUN (a .nc/.csv run), --stimulus STIM.csv, --pulses P")
-    _check_out(out, MOVIE_SUFFIXES, inputs=(run_file, stimulus, params_file))
+    check_out(out, MOVIE_SUFFIXES, inputs=(run_file, stimulus, params_file))
     check_dpi(dpi)
     frame_times(0.0, 1.0, fps, speed)  # --fps and --speed are positive numbers
     if duration is not None and not (math.isfinite(duration) and duration > 0):
@@ -58,7 +76,7 @@ def animate(
         from ..movie import _mp4_encoder
 
         _mp4_encoder()  # fail before simulating if MP4 cannot be written
-    params = _params(set_values, params_file)
+    params = parameters(set_values, params_file)
     stim = None
     if run_file is not None:
         run = load_run(run_file)
@@ -81,14 +99,16 @@ def animate(
             raise InputError("the stimulus ends at 0 s (one row): give --duration")
         frame_times(0.0, length, fps, speed)  # the movie's size, before simulating
         check_output_memory(length, SIMULATE_DT_S, ".nc", budget, what="the simulated run (one sample per ms)")
-        with _compile_notice():
+        with compile_notice():
             run = simulate_run(stim, params, duration)
     # the title comes from the run alone, so a run file and its stimulus give the same movie
+    import numpy as np
+
     k = int(np.argmax(run["x_bml"].values))
     title = f"peak {float(run['x_bml'][k]):.3f} BML at {float(run['time'][k]):.2f} s"
     previous = signal.signal(signal.SIGTERM, _terminate)
     try:
-        with _compile_notice(), progress_bar("animating", delay_s=0.0) as progress:
+        with compile_notice(), progress_bar("animating", delay_s=0.0) as progress:
             n = write_movie(run, params, out, fps=fps, speed=speed, dpi=dpi, title=title, progress=progress)
     finally:
         signal.signal(signal.SIGTERM, previous)

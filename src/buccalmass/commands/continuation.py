@@ -9,7 +9,9 @@ from typing import List, Optional
 
 import typer
 
-from ..cli import _compile_notice, _params, app
+from ..cli import app
+from .common import compile_notice as _compile_notice
+from .common import parameters as _params
 from ..errors import InputError
 
 

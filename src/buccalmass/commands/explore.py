@@ -14,7 +14,7 @@ from typing import Optional
 
 import typer
 
-from ..cli import _params, app
+from .common import parameters
 from ..errors import InputError
 
 
@@ -29,7 +29,24 @@ def _check_port(port: int) -> None:
 
 
 def serve(port: int, show: bool, params_file: Optional[Path] = None, address: str = "127.0.0.1"):
-    """Serve the explorer on ``address:port`` until interrupted (Bokeh server resources)."""
+    """Serve the explorer on ``address:port`` until interrupted (Bokeh server resources).
+
+    Parameters
+    ----------
+    port : int
+        TCP port.
+    show : bool
+        Open a browser on the page.
+    params_file : Path or None
+        ``--params`` file of overrides to start from.
+    address : str
+        Address to listen on.
+
+    Returns
+    -------
+    object
+        What :func:`panel.serve` returns once the server stops.
+    """
     os.environ["BOKEH_RESOURCES"] = "server"  # read when Bokeh resolves its resources: JS from this server
     try:
         import panel as pn
@@ -38,21 +55,26 @@ def serve(port: int, show: bool, params_file: Optional[Path] = None, address: st
 
     from ..explorer.app import create_app
 
-    base = _params(None, params_file)
+    base = parameters(None, params_file)
     pn.extension(inline=False)
     origins = [f"127.0.0.1:{port}", f"localhost:{port}"]
     return pn.serve({"/": lambda: create_app(base, str(params_file) if params_file else None)}, port=port, address=address,
                     websocket_origin=origins, show=show, title="buccalmass explorer", verbose=False, threaded=False)
 
 
-@app.command("explore")
-def explore(
-    port: int = typer.Option(5006, "--port", help="Port on 127.0.0.1 to serve the page on."),
-    no_browser: bool = typer.Option(False, "--no-browser", help="Do not open a browser (print the address)."),
-    params_file: Optional[Path] = typer.Option(None, "--params", help="JSON/TOML file of parameter overrides to start from."),
-) -> None:
-    """Explore the model in a browser: sliders, time courses, the cut-through, Fig 7, the timing map."""
-    _params(None, params_file)  # a bad file fails now, in one line
+def run(port: int, no_browser: bool, params_file: Optional[Path]) -> None:
+    """Check the inputs, serve the explorer until interrupted; exit 130 (SIGINT) or 143 (SIGTERM).
+
+    Parameters
+    ----------
+    port : int
+        Port on 127.0.0.1 to serve the page on.
+    no_browser : bool
+        Do not open a browser (print the address only).
+    params_file : Path or None
+        ``--params`` file of overrides to start from.
+    """
+    parameters(None, params_file)  # a bad file fails now, in one line
     _check_port(port)
     typer.echo(f"buccalmass explorer at http://127.0.0.1:{port}/ (Ctrl-C to stop)")
     stopped_by = []

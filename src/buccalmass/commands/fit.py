@@ -16,27 +16,50 @@ from typing import List, Optional
 
 import typer
 
-from ..cli import _params, app
 from ..errors import InputError
 from ..io import atomic_directory, check_out_folder
+from .common import parameters
 
 OUTPUT_FILES = ("fit.json", "fit.png", "params.json")
 
 
-@app.command("fit")
-def fit_command(
-    data: List[Path] = typer.Option(..., "--data", help="Measured trace CSV: time_s and x_m (m) or x_mm (mm); a simulate CSV as it is. Repeat for several traces."),
-    stimulus: Optional[List[Path]] = typer.Option(None, "--stimulus", help="Stimulus CSV (time_s,i2_hz,i1i3_hz) of each --data, in the same order."),
-    pulses: Optional[List[str]] = typer.Option(None, "--pulses", help="Inline pulses of each --data, in the same order, e.g. 'i2=20@0-5;i1i3=20@3-8.5'."),
-    free: List[str] = typer.Option(..., "--free", help="Parameter to fit: NAME or NAME=LOW:HIGH (SI units; default bounds: its allowed range). Repeat."),
-    offset: bool = typer.Option(False, "--offset", help="Also fit one constant position offset shared by all traces (unknown landmark), reported in mm."),
-    out: Path = typer.Option(..., "--out", help="Folder for fit.json, fit.png, params.json."),
-    set_values: Optional[List[str]] = typer.Option(None, "--set", help="Change a fixed parameter: NAME=VALUE (SI units)."),
-    params_file: Optional[Path] = typer.Option(None, "--params", help="JSON/TOML file of parameter overrides (the fixed values and the start)."),
-    starts: int = typer.Option(16, "--starts", help="Sobol starts over the bounds (rounded up to a power of two)."),
-    seed: int = typer.Option(0, "--seed", help="Seed of the Sobol starts (reproducible)."),
+def run(
+    data: List[Path],
+    stimulus: Optional[List[Path]],
+    pulses: Optional[List[str]],
+    free: List[str],
+    offset: bool,
+    out: Path,
+    set_values: Optional[List[str]],
+    params_file: Optional[Path],
+    starts: int,
+    seed: int,
 ) -> None:
-    """Fit parameters to measured odontophore kinematics, with standard errors, profile-likelihood intervals and identifiability."""
+    """Check every input, fit, write ``out/`` and print the summary line; exit 3 if not converged.
+
+    Parameters
+    ----------
+    data : list of Path
+        Measured trace CSVs (``time_s`` and ``x_m`` [m] or ``x_mm`` [mm]).
+    stimulus : list of Path or None
+        Stimulus CSV of each trace, in the same order.
+    pulses : list of str or None
+        Inline pulses of each trace, in the same order.
+    free : list of str
+        Parameters to fit: ``NAME`` or ``NAME=LOW:HIGH`` [SI units].
+    offset : bool
+        Also fit one constant position offset shared by all traces.
+    out : Path
+        Output folder.
+    set_values : list of str or None
+        ``--set NAME=VALUE`` texts of fixed parameters [SI units].
+    params_file : Path or None
+        ``--params`` file of overrides (the fixed values and the start).
+    starts : int
+        Sobol starts over the bounds, 1 to 4096.
+    seed : int
+        Seed of the Sobol starts.
+    """
     from ..fitting import EXIT_NOT_CONVERGED, FitProblem, fit, parse_free, read_trace
     from ..stimulus import parse_pulses, read_stimulus_csv
 
@@ -53,7 +76,7 @@ def fit_command(
     traces = [read_trace(d) for d in data]
     if isinstance(starts, bool) or starts < 1 or starts > 4096:
         raise InputError(f"--starts {starts}: give a whole number from 1 to 4096")
-    base = _params(set_values, params_file)
+    base = parameters(set_values, params_file)
     problem = FitProblem(traces, stimuli, [parse_free(f) for f in free], base, fit_offset=offset)
 
     from rich.console import Console

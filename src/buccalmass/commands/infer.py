@@ -15,9 +15,9 @@ from typing import List, Optional
 
 import typer
 
-from ..cli import _params, app
 from ..errors import InputError
 from ..io import atomic_directory, check_out_folder
+from .common import parameters
 
 OUTPUT_FILES = ("infer.json", "stimulus.csv", "infer.png")
 
@@ -42,23 +42,52 @@ def _bursts(text: str) -> tuple[int, int]:
     return counts["i2"], counts["i1i3"]
 
 
-@app.command("infer")
-def infer_command(
-    data: List[Path] = typer.Option(..., "--data", help="Measured trace CSV: time_s and x_m (m) or x_mm (mm); a simulate CSV as it is. Repeat for several traces of one behaviour (one pattern drives each)."),
-    out: Path = typer.Option(..., "--out", help="Folder for infer.json, stimulus.csv, infer.png."),
-    pattern: str = typer.Option("bursts", "--pattern", help="bursts (onset, offset, frequency of each burst) or piecewise (a frequency per interval, roughness penalty by GCV)."),
-    bursts: str = typer.Option("i2=1,i1i3=1", "--bursts", help="Bursts per muscle for --pattern bursts, e.g. i2=1,i1i3=2."),
-    interval: float = typer.Option(0.5, "--interval", help="Interval of --pattern piecewise [s]."),
-    bound: Optional[List[str]] = typer.Option(None, "--bound", help="Bounds of a feature: FEATURE=LOW:HIGH (s or Hz; frequencies within 0-30 Hz), e.g. i2_onset_s=0:2. Repeat."),
-    free: Optional[List[str]] = typer.Option(None, "--free", help="Model parameter fitted jointly: NAME or NAME=LOW:HIGH (SI units). Repeat."),
-    offset: bool = typer.Option(False, "--offset", help="Also fit one constant position offset shared by all traces (unknown landmark)."),
-    set_values: Optional[List[str]] = typer.Option(None, "--set", help="Change a fixed parameter: NAME=VALUE (SI units)."),
-    params_file: Optional[Path] = typer.Option(None, "--params", help="JSON/TOML file of parameter overrides (the fixed values)."),
-    starts: int = typer.Option(32, "--starts", help="Sobol starts over the bounds (rounded up to a power of two)."),
-    seed: int = typer.Option(0, "--seed", help="Seed of the Sobol starts (reproducible)."),
-    profiles: bool = typer.Option(True, "--profiles/--no-profiles", help="Profile-likelihood intervals and verdicts (bursts); --no-profiles: linearised intervals only, faster."),
+def run(
+    data: List[Path],
+    out: Path,
+    pattern: str,
+    bursts: str,
+    interval: float,
+    bound: Optional[List[str]],
+    free: Optional[List[str]],
+    offset: bool,
+    set_values: Optional[List[str]],
+    params_file: Optional[Path],
+    starts: int,
+    seed: int,
+    profiles: bool,
 ) -> None:
-    """Infer the motor pattern (I2 and I1/I3 stimulation) that reproduces measured odontophore kinematics, with intervals and identifiability."""
+    """Check every input, infer the pattern, write ``out/`` and print the summary line; exit 3 if not converged.
+
+    Parameters
+    ----------
+    data : list of Path
+        Measured trace CSVs of one behaviour (``time_s`` and ``x_m`` [m] or ``x_mm`` [mm]).
+    out : Path
+        Output folder.
+    pattern : str
+        ``"bursts"`` or ``"piecewise"``.
+    bursts : str
+        Bursts per muscle, ``i2=N,i1i3=M``.
+    interval : float
+        Interval of the piecewise pattern [s].
+    bound : list of str or None
+        ``FEATURE=LOW:HIGH`` bounds of features [s] or [Hz].
+    free : list of str or None
+        Model parameters fitted jointly: ``NAME`` or ``NAME=LOW:HIGH`` [SI units].
+    offset : bool
+        Also fit one constant position offset shared by all traces.
+    set_values : list of str or None
+        ``--set NAME=VALUE`` texts of fixed parameters [SI units].
+    params_file : Path or None
+        ``--params`` file of overrides.
+    starts : int
+        Sobol starts over the bounds, 1 to 4096.
+    seed : int
+        Seed of the Sobol starts.
+    profiles : bool
+        Profile-likelihood intervals and verdicts (bursts); ``False``: linearised intervals only.
+    """
     from ..fitting import EXIT_NOT_CONVERGED, parse_free, read_trace
     from ..inference import BurstPattern, InferProblem, PiecewisePattern, infer, parse_bound
 
@@ -74,7 +103,7 @@ def infer_command(
     if isinstance(starts, bool) or starts < 1 or starts > 4096:
         raise InputError(f"--starts {starts}: give a whole number from 1 to 4096")
     traces = [read_trace(d) for d in data]
-    base = _params(set_values, params_file)
+    base = parameters(set_values, params_file)
     bounds = dict(parse_bound(b) for b in (bound or []))
     problem = InferProblem(traces, shape, [parse_free(f) for f in (free or [])], base, bounds, fit_offset=offset)
 
@@ -99,7 +128,18 @@ def infer_command(
 
 
 def summary(result) -> str:
-    """One line: each burst's onset-offset and frequency (bursts), or the chosen penalty (piecewise)."""
+    """One line: each burst's onset-offset and frequency (bursts), or the chosen penalty (piecewise).
+
+    Parameters
+    ----------
+    result : buccalmass.inference.InferResult
+        The inference's result.
+
+    Returns
+    -------
+    str
+        The line (times [s], frequencies [Hz]).
+    """
     if result.piecewise:
         return f"piecewise, lambda {result.penalty['lambda']:g} (GCV), {result.penalty['effective_dof']:.1f} effective unknowns"
     parts = []

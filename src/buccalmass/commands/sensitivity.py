@@ -8,20 +8,37 @@ from typing import Optional
 
 import typer
 
-from ..cli import app
+__all__ = ["run"]
 
 
-@app.command("sensitivity")
-def sensitivity(
-    spec_file: Path = typer.Argument(..., help="Sweep spec (TOML) whose [factors] are ranges ([design] gives only the seed), or a shipped example's name: sensitivity-hinge."),
-    method: str = typer.Option("sobol", "--method", help="sobol (Saltelli sampling, S1/ST) or morris (elementary effects)."),
-    out: Path = typer.Option(..., "--out", help="Folder for indices.json, indices.csv, sensitivity.png, samples.zarr."),
-    n: Optional[int] = typer.Option(None, "--n", help="Base samples N (sobol: a power of 2; N(D+2) runs) or trajectories (morris; N(D+1) runs) (default 256 / 64)."),
-    scheduler: Optional[str] = typer.Option(None, "--scheduler", help="Run on an existing Dask cluster: tcp://HOST:PORT."),
-    workers: Optional[int] = typer.Option(None, "--workers", help="Worker processes of the local cluster (default: one per core)."),
-    overwrite: bool = typer.Option(False, "--overwrite", help="Replace samples made from a different spec."),
+def run(
+    spec_file: Path,
+    method: str,
+    out: Path,
+    n: Optional[int],
+    scheduler: Optional[str],
+    workers: Optional[int],
+    overwrite: bool,
 ) -> None:
-    """Global sensitivity (SALib) of every summary output, its samples run (resumably) on Dask."""
+    """Check the inputs, run the samples as a sweep, analyse, write ``out/`` and print the indices.
+
+    Parameters
+    ----------
+    spec_file : Path
+        Sweep spec (TOML) whose factors are ranges, or a shipped example's name.
+    method : str
+        ``"sobol"`` or ``"morris"``.
+    out : Path
+        Output folder.
+    n : int or None
+        Base samples (sobol) or trajectories (morris); ``None``: 256 / 64.
+    scheduler : str or None
+        Address of an existing Dask cluster.
+    workers : int or None
+        Worker processes of the local cluster.
+    overwrite : bool
+        Replace samples made from a different spec.
+    """
     from ..errors import InputError
     from ..io import atomic_path, atomic_write_text
     from ..sweeps import sensitivity as sa

@@ -7,9 +7,19 @@ from typing import Optional
 
 import typer
 
-from ..cli import app
+__all__ = ["check_cluster_options", "run"]
+
 
 def check_cluster_options(scheduler: Optional[str], workers: Optional[int]) -> None:
+    """Fail now if the cluster options contradict each other or are malformed.
+
+    Parameters
+    ----------
+    scheduler : str or None
+        Address of an existing Dask cluster (``tcp://HOST:PORT``).
+    workers : int or None
+        Worker processes of a local cluster, >= 1.
+    """
     from ..errors import InputError
 
     if scheduler is not None and workers is not None:
@@ -20,16 +30,31 @@ def check_cluster_options(scheduler: Optional[str], workers: Optional[int]) -> N
         raise InputError(f"--scheduler {scheduler!r}: expected an address like tcp://HOST:PORT")
 
 
-@app.command("sweep")
-def sweep(
-    spec_file: Path = typer.Argument(..., help="Sweep spec (TOML; docs/sweeps.md), or a shipped example's name: sweep-timing, sweep-robustness, sweep-x-on (a closed-loop threshold)."),
-    out: Path = typer.Option(..., "--out", help="Zarr store to write (a folder named *.zarr); resumed if it exists."),
-    scheduler: Optional[str] = typer.Option(None, "--scheduler", help="Run on an existing Dask cluster: tcp://HOST:PORT."),
-    workers: Optional[int] = typer.Option(None, "--workers", help="Worker processes of the local cluster (default: one per core)."),
-    overwrite: bool = typer.Option(False, "--overwrite", help="Replace a store made from a different spec."),
-    chunk_size: Optional[int] = typer.Option(None, "--chunk-size", help="Members per task (default: chosen from the sweep's size)."),
+def run(
+    spec_file: Path,
+    out: Path,
+    scheduler: Optional[str],
+    workers: Optional[int],
+    overwrite: bool,
+    chunk_size: Optional[int],
 ) -> None:
-    """Run a sweep over parameters and stimulus placeholders on Dask; results in a Zarr store."""
+    """Check the inputs, run (or resume) the sweep into ``out``, print the throughput.
+
+    Parameters
+    ----------
+    spec_file : Path
+        Sweep spec (TOML), or a shipped example's name.
+    out : Path
+        Zarr store to write (resumed if it exists).
+    scheduler : str or None
+        Address of an existing Dask cluster (``tcp://HOST:PORT``).
+    workers : int or None
+        Worker processes of the local cluster; ``None``: one per core.
+    overwrite : bool
+        Replace a store made from a different spec.
+    chunk_size : int or None
+        Members per task; ``None``: chosen from the sweep's size.
+    """
     import contextlib
     import time
 

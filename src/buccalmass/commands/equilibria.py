@@ -1,8 +1,39 @@
-"""Text reports of the command line (the analyses return data; this module words it)."""
+"""``buccalmass equilibria``: every equilibrium and zone of neutral stability at constant
+activations, with stability, as text (the analysis returns data; this module words it) or JSON."""
 
 from __future__ import annotations
 
-__all__ = ["format_equilibria_report"]
+import json
+from typing import List, Optional
+
+import typer
+
+from .common import activation, compile_notice, parameters
+
+__all__ = ["format_equilibria_report", "run"]
+
+
+def run(i2: str, i1i3: str, as_json: bool, set_values: Optional[List[str]]) -> None:
+    """Check the activations, find the equilibria, print the report.
+
+    Parameters
+    ----------
+    i2 : str
+        I2 activation as given, 0 to 1 [-].
+    i1i3 : str
+        I1/I3 activation as given, 0 to 1 [-].
+    as_json : bool
+        Print the report as JSON instead of text.
+    set_values : list of str or None
+        ``--set NAME=VALUE`` texts [SI units].
+    """
+    from ..analysis.equilibria import equilibria_report
+
+    params = parameters(set_values, None)
+    act_i2, act_i1i3 = activation(i2, "--i2"), activation(i1i3, "--i1i3")
+    with compile_notice():
+        report = equilibria_report(act_i2, act_i1i3, params)
+    typer.echo(json.dumps(report, indent=2) if as_json else format_equilibria_report(report))
 
 
 def format_equilibria_report(report: dict) -> str:
@@ -11,6 +42,16 @@ def format_equilibria_report(report: dict) -> str:
     Two coordinates are shown, never mixed on one line: ``x``, the sphere's
     displacement from rest in buccal-mass lengths [BML], and ``X``, the position of
     the sphere's centre relative to the I1/I3 ring plane, anterior positive [mm].
+
+    Parameters
+    ----------
+    report : dict
+        The report (:func:`~buccalmass.analysis.equilibria.equilibria_report`).
+
+    Returns
+    -------
+    str
+        The text, several lines.
     """
     bml_mm = 1e3 * report["buccal_mass_length_m"]
     lines = [

@@ -9,7 +9,7 @@ object.  Measured in this run, after a warm-up (compiled engine), on this machin
   10 s on 2 cores;
 * ``search_wall_s``: the same without profiles (``profiles=False``: linearised intervals);
 * ``engine_wall_s``: wall time spent inside the engine calls of the inference
-  (``fitting._engine_positions``, the one call to the solver, timed around every call in this
+  (``fitting.problem._engine_positions``, the one call to the solver, timed around every call in this
   run), and ``engine_share``: engine_wall_s / infer_wall_s, the share of the inference that is
   the engine (at most 1 by construction);
 * ``evaluations``: model runs the inference made (parameter sets; ``engine_calls``: batches);
@@ -32,6 +32,7 @@ import time
 import numpy as np
 
 from buccalmass import fitting as F
+from buccalmass.fitting import problem as problem_module
 from buccalmass import inference as I
 from buccalmass.solve import SaveAt, Tolerances, simulate
 from buccalmass.stimulus import square_pulses
@@ -51,7 +52,7 @@ def main() -> dict:
     F.model_positions(problem, np.repeat(theta[None, :], 64, axis=0))
     per_member_ms = 1e3 * (time.perf_counter() - t0) / 64
     engine = {"s": 0.0, "calls": 0}
-    untimed = F._engine_positions
+    untimed = problem_module._engine_positions
 
     def timed(*args, **kwargs):
         t = time.perf_counter()
@@ -64,13 +65,13 @@ def main() -> dict:
     t0 = time.perf_counter()
     quick = I.infer(problem, profiles=False)
     search_s = time.perf_counter() - t0
-    F._engine_positions = timed  # every model run of the inference passes through this one call
+    problem_module._engine_positions = timed  # every model run of the inference passes through this one call
     try:
         t0, c0 = time.perf_counter(), time.process_time()
         result = I.infer(problem)
         wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     finally:
-        F._engine_positions = untimed
+        problem_module._engine_positions = untimed
     return {
         "infer_wall_s": round(wall, 2),
         "infer_cpu_s": round(cpu, 2),

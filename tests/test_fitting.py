@@ -159,8 +159,10 @@ def test_cli_fit_with_offset_writes_a_params_file_every_command_reads(tmp_path, 
 
 @pytest.mark.slow
 def test_a_fit_that_does_not_converge_says_so_and_exits_3(tmp_path, capsys, trace_file, monkeypatch):
-    monkeypatch.setattr(F, "MAX_NFEV_POLISH", 1)
-    monkeypatch.setattr(F, "MAX_NFEV_LOCAL", 1)
+    from buccalmass.fitting import search
+
+    monkeypatch.setattr(search, "MAX_NFEV_POLISH", 1)
+    monkeypatch.setattr(search, "MAX_NFEV_LOCAL", 1)
     out = tmp_path / "fit"
     code, text, _ = run(
         ["fit", "--data", str(trace_file), "--pulses", "i2=20@0-3", "--free", "i2_max_force=0.1:0.5", "--offset", "--out", str(out)],

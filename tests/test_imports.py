@@ -183,7 +183,7 @@ def test_known_edges_still_close_their_cycle():
 
 def test_every_module_has_a_layer():
     names = [n for n, _ in LAYERS]
-    assert {_module_name(ROOT / "fitting.py"), "buccalmass.plotting.fit"} <= set(MODULES)  # the map's names are modules
+    assert {_module_name(ROOT / "fitting" / "search.py"), "buccalmass.plotting.fit"} <= set(MODULES)  # the map's names are modules
     assert [names[_layer(m)] for m in ("buccalmass.hinge", "buccalmass.control.run", "buccalmass.control.floquet",
                                        "buccalmass.validation.report", "buccalmass")] == [
         "model", "engine", "analysis", "presentation", "commands"]  # the longest matching entry wins

@@ -34,8 +34,11 @@ from typing import Callable
 
 import numpy as np
 
-from . import fitting as F
 from .errors import InputError
+from .fitting import fit
+from .fitting.problem import FIT_RTOL, MODEL_DT, POSITION_SCALE, FreeSpace, _Evaluator, _residual_rows, model_positions
+from .fitting.result import FLOOR_REFERENCE_DT, FLOOR_REFERENCE_RTOL, LEVEL, FitResult
+from .fitting.search import FD_STEP, _best_offsets
 from .params import Parameters
 from .stimulus import Stimulus, square_pulses
 
@@ -226,7 +229,7 @@ def parse_bound(text: str) -> tuple[str, tuple[float | None, float | None]]:
 # --------------------------------------------------------------------------- the problem
 
 
-class InferProblem(F.FreeSpace):
+class InferProblem(FreeSpace):
     """A motor pattern to infer: traces of one behaviour, the pattern's description, free model
     parameters, the fixed rest.
 
@@ -251,7 +254,7 @@ class InferProblem(F.FreeSpace):
     """
 
     def __init__(self, traces, pattern, free=(), base: Parameters | None = None, bounds: dict | None = None,
-                 fit_offset: bool = False, model_dt: float = F.MODEL_DT, rtol: float = F.FIT_RTOL):
+                 fit_offset: bool = False, model_dt: float = MODEL_DT, rtol: float = FIT_RTOL):
         self.traces = tuple(traces)
         if not self.traces:
             raise InputError("infer: give at least one trace (--data)")
@@ -336,7 +339,7 @@ class InferResult:
     """An inferred motor pattern.  :meth:`to_json` gives ``infer.json``."""
 
     problem: InferProblem
-    fit: F.FitResult | None  # bursts: the fit of the features (profiles, verdicts); piecewise: None
+    fit: FitResult | None  # bursts: the fit of the features (profiles, verdicts); piecewise: None
     theta: np.ndarray  # best unknowns (features, then free model parameters) [s, Hz, SI]
     model_m: np.ndarray  # model + offset at the data times (concatenated) [m]
     rss_m2: float
@@ -420,13 +423,13 @@ def infer(problem: InferProblem, *, n_starts: int = 32, n_local: int = 3, seed: 
     InferResult
     """
     if isinstance(problem.pattern, BurstPattern):
-        result = F.fit(problem, n_starts=n_starts, n_local=n_local, seed=seed, profiles=profiles, profile_steps=PROFILE_STEPS,
-                       progress=progress)
+        result = fit(problem, n_starts=n_starts, n_local=n_local, seed=seed, profiles=profiles, profile_steps=PROFILE_STEPS,
+                     progress=progress)
         return _burst_result(problem, result)
     return _piecewise(problem, n_starts=n_starts, seed=seed, progress=progress or (lambda text: None))
 
 
-def _burst_result(problem: InferProblem, fit: F.FitResult) -> InferResult:
+def _burst_result(problem: InferProblem, fit: FitResult) -> InferResult:
     """The fit of the features as bursts: profiled features as they are, derived times
     (offsets, I1/I3's absolute onset) with linearised intervals from the covariance."""
     from scipy.stats import t as student_t
@@ -438,7 +441,7 @@ def _burst_result(problem: InferProblem, fit: F.FitResult) -> InferResult:
     corr = fit.correlations[: len(names), : len(names)]
     with np.errstate(invalid="ignore"):
         cov = corr * np.outer(se, se)
-    tq = float(student_t.ppf(0.5 + F.LEVEL / 2, problem.n_data - problem.n_fitted))
+    tq = float(student_t.ppf(0.5 + LEVEL / 2, problem.n_data - problem.n_fitted))
 
     def profiled(name):
         e = est[name]
@@ -511,8 +514,8 @@ def _piecewise(problem: InferProblem, *, n_starts: int, seed: int, progress) -> 
     from scipy.optimize import least_squares
     from scipy.stats import qmc
 
-    ev = F._Evaluator(problem)
-    data_mm = problem.data / F.POSITION_SCALE
+    ev = _Evaluator(problem)
+    data_mm = problem.data / POSITION_SCALE
     n, p = data_mm.size, problem.n_free
     nf = len(problem.features)
     D = _difference_matrix(problem)
@@ -526,8 +529,8 @@ def _piecewise(problem: InferProblem, *, n_starts: int, seed: int, progress) -> 
     starts[1:, :half] = levels[:, :1]
     starts[1:, half:nf] = levels[:, 1:2]
     x, ok = ev.model_mm(starts)
-    off = F._best_offsets(np.nan_to_num(x), data_mm[None, :]) if use_off else np.zeros(len(starts))
-    rss0 = (F._residual_rows(x, ok, data_mm[None, :], off) ** 2).sum(axis=1)
+    off = _best_offsets(np.nan_to_num(x), data_mm[None, :]) if use_off else np.zeros(len(starts))
+    rss0 = (_residual_rows(x, ok, data_mm[None, :], off) ** 2).sum(axis=1)
     best = int(np.argmin(rss0))
     u = np.r_[starts[best], [off[best]] if use_off else []]
     q = p + int(use_off)
@@ -537,11 +540,11 @@ def _piecewise(problem: InferProblem, *, n_starts: int, seed: int, progress) -> 
 
     def jac_data(u):
         z, c = split(u)
-        step = np.where(z + F.FD_STEP <= 1.0, F.FD_STEP, -F.FD_STEP)
+        step = np.where(z + FD_STEP <= 1.0, FD_STEP, -FD_STEP)
         rows = np.repeat(z[None, :], p + 1, axis=0)
         rows[np.arange(1, p + 1), np.arange(p)] += step
         xs, oks = ev.model_mm(rows)
-        r0 = F._residual_rows(xs[:1], oks[:1], data_mm[None, :], np.array([c]))[0]
+        r0 = _residual_rows(xs[:1], oks[:1], data_mm[None, :], np.array([c]))[0]
         J = (xs[1:] - xs[:1]) / step[:, None]
         J[~oks[1:]] = 0.0
         J = J.T
@@ -583,7 +586,7 @@ def _piecewise(problem: InferProblem, *, n_starts: int, seed: int, progress) -> 
         Hinv = np.linalg.pinv(H)
         trace_a = float(np.trace(J @ Hinv @ J.T))
         gcv = n * rss / max(n - trace_a, 1.0) ** 2
-        scores.append({"lambda": lam, "gcv_mm2": gcv, "rss_m2": rss * F.POSITION_SCALE**2, "effective_dof": trace_a})
+        scores.append({"lambda": lam, "gcv_mm2": gcv, "rss_m2": rss * POSITION_SCALE**2, "effective_dof": trace_a})
         solutions.append((u.copy(), J, Hinv, rss, trace_a, int(sol.status)))
     k = int(np.argmin([s["gcv_mm2"] for s in scores]))
     u, J, Hinv, rss, trace_a, status = solutions[k]
@@ -597,10 +600,10 @@ def _piecewise(problem: InferProblem, *, n_starts: int, seed: int, progress) -> 
     floor_z = np.zeros(q)
     from .solve import SaveAt, Tolerances
 
-    runs = [F.model_positions(problem, theta[None, :]), F.model_positions(problem, theta[None, :], rtol=F.FLOOR_REFERENCE_RTOL, dt=F.FLOOR_REFERENCE_DT),
-            F.model_positions(problem, theta[None, :], rtol=Tolerances().rtol, dt=SaveAt().dt)]
+    runs = [model_positions(problem, theta[None, :]), model_positions(problem, theta[None, :], rtol=FLOOR_REFERENCE_RTOL, dt=FLOOR_REFERENCE_DT),
+            model_positions(problem, theta[None, :], rtol=Tolerances().rtol, dt=SaveAt().dt)]
     if all(ok.all() for _, ok in runs):
-        errs = np.vstack([runs[0][0][0] - runs[1][0][0], runs[2][0][0] - runs[1][0][0]]) / F.POSITION_SCALE
+        errs = np.vstack([runs[0][0][0] - runs[1][0][0], runs[2][0][0] - runs[1][0][0]]) / POSITION_SCALE
         floor_z = np.abs(Hinv @ J.T) @ np.abs(errs).max(axis=0)
     width = problem.high - problem.low
     zq = 1.959963984540054  # normal 97.5 % point (Bayesian band)
@@ -619,10 +622,10 @@ def _piecewise(problem: InferProblem, *, n_starts: int, seed: int, progress) -> 
     features = {f.name: {"estimate": float(theta[i]), "ci95": [float(lo[i]), float(hi[i])], "unit": f.unit, "interval": "Bayesian band of the penalised fit"}
                 for i, f in enumerate(problem.free)}
     x, ok = ev.model_mm(z[None, :])
-    model_m = (x[0] + c) * F.POSITION_SCALE
+    model_m = (x[0] + c) * POSITION_SCALE
     converged = status > 0 and bool(ok[0])
-    result = InferResult(problem=problem, fit=None, theta=theta, model_m=model_m, rss_m2=rss * F.POSITION_SCALE**2,
-                         sigma_m=math.sqrt(s2) * F.POSITION_SCALE, offset_m=c * F.POSITION_SCALE, piecewise=muscles,
+    result = InferResult(problem=problem, fit=None, theta=theta, model_m=model_m, rss_m2=rss * POSITION_SCALE**2,
+                         sigma_m=math.sqrt(s2) * POSITION_SCALE, offset_m=c * POSITION_SCALE, piecewise=muscles,
                          features=features,
                          penalty={"lambda": lam, "rule": "generalised cross-validation (smallest n RSS / (n - tr A)^2 over the lambdas tried)",
                                   "scores": scores, "effective_dof": trace_a,

@@ -118,85 +118,137 @@ def _profile(ev, result: FitResult, i: int, z_hat, off_hat, rss_min, threshold, 
     """
     problem = ev.problem
     est = result.parameters[i]
-    others_cols = [j for j in range(J.shape[1]) if j != i]
-    # d(others)/dz_i (offset last); directions 1e3 times weaker than the strongest are left out
-    # (they are finite-difference noise on a ridge, and would throw the starts to the bounds)
-    follow = -np.linalg.lstsq(J[:, others_cols], J[:, i], rcond=1e-3)[0]
+    line = _ProfileLine(ev, i, z_hat, off_hat, J, data_mm)
+    line.walk(sd_z[i], threshold, steps)
+    line.refine_crossings(rss_min, threshold, sd_z[i])
+    ends, bound_partners, probes = line.interval(result, rss_min, threshold)
+    est.profile_ci95 = (ends[-1], ends[1])
 
-    def starts(grid):
+    # the profile as a curve, ascending, with the estimate
+    Z_all = np.vstack([line.Z[-1][::-1], z_hat[None, :], line.Z[1]])
+    r_all = np.concatenate([line.rss[-1][::-1], [rss_min], line.rss[1]])
+    O_all = np.concatenate([line.offset[-1][::-1], [off_hat], line.offset[1]])
+    order = np.argsort(Z_all[:, i], kind="stable")
+    Z_all, r_all, O_all = Z_all[order], r_all[order], O_all[order]
+    est.profile_others = problem.physical(Z_all)
+    est.profile_offset_m = O_all * POSITION_SCALE
+    est.profile_values = est.profile_others[:, i].copy()
+    est.profile_rss_m2 = r_all * POSITION_SCALE**2
+
+    if ends[-1] is not None and ends[1] is not None and not bound_partners:
+        est.identified, est.partner = "identified", None
+        return
+    _verdict(ev, est, i, z_hat, off_hat, probes, Z_all, r_all, threshold, data_mm)
+
+
+class _ProfileLine:
+    """The profile of parameter ``i`` on both sides (-1, +1) of the estimate, as it is computed:
+    per side the scaled values ``z``, the profile's RSS [mm^2], the re-optimised scaled
+    parameters ``Z`` and offset [mm], ordered outward from the estimate."""
+
+    def __init__(self, ev: _Evaluator, i: int, z_hat, off_hat: float, J: np.ndarray, data_mm):
+        self.ev, self.i, self.z_hat, self.off_hat, self.data_mm = ev, i, z_hat, off_hat, data_mm
+        self.others_cols = [j for j in range(J.shape[1]) if j != i]
+        # d(others)/dz_i (offset last); directions 1e3 times weaker than the strongest are left out
+        # (they are finite-difference noise on a ridge, and would throw the starts to the bounds)
+        self.follow = -np.linalg.lstsq(J[:, self.others_cols], J[:, i], rcond=1e-3)[0]
+        n_free = ev.problem.n_free
+        self.z = {side: np.empty(0) for side in (-1, 1)}
+        self.rss = {side: np.empty(0) for side in (-1, 1)}
+        self.Z = {side: np.empty((0, n_free)) for side in (-1, 1)}
+        self.offset = {side: np.empty(0) for side in (-1, 1)}
+
+    def _starts(self, grid: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Starts of the points ``grid`` (scaled values of i): the others where the linearised model puts them."""
+        z_hat, off_hat = self.z_hat, self.off_hat
         Z0 = np.repeat(z_hat[None, :], grid.size, axis=0)
         off0 = np.full(grid.size, off_hat)
-        dz = grid - z_hat[i]
-        for col, j in enumerate(others_cols):
-            if j < problem.n_free:
-                Z0[:, j] = np.clip(z_hat[j] + follow[col] * dz, 0.0, 1.0)
+        dz = grid - z_hat[self.i]
+        for col, j in enumerate(self.others_cols):
+            if j < self.ev.problem.n_free:
+                Z0[:, j] = np.clip(z_hat[j] + self.follow[col] * dz, 0.0, 1.0)
             else:
-                off0 = off_hat + follow[col] * dz
-        Z0[:, i] = grid
+                off0 = off_hat + self.follow[col] * dz
+        Z0[:, self.i] = grid
         return Z0, off0
 
-    zs = {side: _profile_grid(z_hat[i], sd_z[i], side, True, steps) for side in (-1, 1)}
-    rss = {side: np.empty(0) for side in (-1, 1)}
-    Zs = {side: np.empty((0, problem.n_free)) for side in (-1, 1)}
-    Os = {side: np.empty(0) for side in (-1, 1)}  # the re-optimised offset [mm]
-    for _round in range(2):
-        todo = {side: zs[side][rss[side].size :] for side in (-1, 1)}
+    def _solve(self, todo: dict) -> _Stacked | None:
+        """The points ``todo[-1]`` and ``todo[1]`` re-optimised as one stacked problem (None if none)."""
         grid = np.concatenate([todo[-1], todo[1]])
-        if grid.size:
-            Z0, off0 = starts(grid)
-            data = np.repeat(data_mm[None, :], grid.size, axis=0)
-            sol = _solve_stacked(ev, data, Z0, off0, fixed=i, max_nfev=MAX_NFEV_PROFILE, tol=PROFILE_TOL, xtol=PROFILE_XTOL)
-            split = todo[-1].size
-            for side, sl in ((-1, slice(0, split)), (1, slice(split, None))):
-                rss[side] = np.concatenate([rss[side], sol.rss_mm2[sl]])
-                Zs[side] = np.vstack([Zs[side], sol.z[sl]])
-                Os[side] = np.concatenate([Os[side], sol.offset_mm[sl]])
-        extended = False
-        for side in (-1, 1):
-            if zs[side].size and rss[side].max() <= threshold:
-                more = _profile_grid(z_hat[i], sd_z[i], side, False)
-                if more.size:
-                    zs[side] = np.concatenate([zs[side], more])
-                    extended = True
-        if not extended:
-            break
+        if not grid.size:
+            return None
+        Z0, off0 = self._starts(grid)
+        data = np.repeat(self.data_mm[None, :], grid.size, axis=0)
+        return _solve_stacked(self.ev, data, Z0, off0, fixed=self.i, max_nfev=MAX_NFEV_PROFILE, tol=PROFILE_TOL, xtol=PROFILE_XTOL)
 
-    # a crossing bracketed by two points of the outer grid (farther apart than one stderr, or the
-    # stderr infinite) is located by PROFILE_REFINE more points between them, one stacked round
-    todo = {side: np.empty(0) for side in (-1, 1)}
-    for side in (-1, 1):
-        z_line = np.concatenate([[z_hat[i]], zs[side]])
-        r_line = np.concatenate([[rss_min], rss[side]])
-        above = np.flatnonzero(r_line > threshold)
-        if above.size:
-            a, b = z_line[above[0] - 1], z_line[above[0]]
-            if not abs(b - a) <= sd_z[i]:
-                todo[side] = a + (b - a) * np.arange(1, PROFILE_REFINE + 1) / (PROFILE_REFINE + 1)
-    grid = np.concatenate([todo[-1], todo[1]])
-    if grid.size:
-        Z0, off0 = starts(grid)
-        sol = _solve_stacked(ev, np.repeat(data_mm[None, :], grid.size, axis=0), Z0, off0, fixed=i, max_nfev=MAX_NFEV_PROFILE,
-                             tol=PROFILE_TOL, xtol=PROFILE_XTOL)
+    def walk(self, se: float, threshold: float, steps) -> None:
+        """The inner grid to 4 stderr ``se`` on each side; a side still below ``threshold`` is extended to its bound."""
+        i, z_hat = self.i, self.z_hat
+        self.z = {side: _profile_grid(z_hat[i], se, side, True, steps) for side in (-1, 1)}
+        for _round in range(2):
+            todo = {side: self.z[side][self.rss[side].size :] for side in (-1, 1)}
+            sol = self._solve(todo)
+            if sol is not None:
+                split = todo[-1].size
+                for side, sl in ((-1, slice(0, split)), (1, slice(split, None))):
+                    self.rss[side] = np.concatenate([self.rss[side], sol.rss_mm2[sl]])
+                    self.Z[side] = np.vstack([self.Z[side], sol.z[sl]])
+                    self.offset[side] = np.concatenate([self.offset[side], sol.offset_mm[sl]])
+            extended = False
+            for side in (-1, 1):
+                if self.z[side].size and self.rss[side].max() <= threshold:
+                    more = _profile_grid(z_hat[i], se, side, False)
+                    if more.size:
+                        self.z[side] = np.concatenate([self.z[side], more])
+                        extended = True
+            if not extended:
+                break
+
+    def refine_crossings(self, rss_min: float, threshold: float, se: float) -> None:
+        """A crossing bracketed by two points farther apart than one stderr ``se`` (or with ``se``
+        infinite) is located by PROFILE_REFINE more points between them, one stacked round."""
+        i, z_hat = self.i, self.z_hat
+        todo = {side: np.empty(0) for side in (-1, 1)}
+        for side in (-1, 1):
+            z_line = np.concatenate([[z_hat[i]], self.z[side]])
+            r_line = np.concatenate([[rss_min], self.rss[side]])
+            above = np.flatnonzero(r_line > threshold)
+            if above.size:
+                a, b = z_line[above[0] - 1], z_line[above[0]]
+                if not abs(b - a) <= se:
+                    todo[side] = a + (b - a) * np.arange(1, PROFILE_REFINE + 1) / (PROFILE_REFINE + 1)
+        sol = self._solve(todo)
+        if sol is None:
+            return
         split = todo[-1].size
         for side, sl in ((-1, slice(0, split)), (1, slice(split, None))):
-            zz = np.concatenate([zs[side], todo[side]])
+            zz = np.concatenate([self.z[side], todo[side]])
             order = np.argsort(np.abs(zz - z_hat[i]), kind="stable")
-            zs[side] = zz[order]
-            rss[side] = np.concatenate([rss[side], sol.rss_mm2[sl]])[order]
-            Zs[side] = np.vstack([Zs[side], sol.z[sl]])[order]
-            Os[side] = np.concatenate([Os[side], sol.offset_mm[sl]])[order]
+            self.z[side] = zz[order]
+            self.rss[side] = np.concatenate([self.rss[side], sol.rss_mm2[sl]])[order]
+            self.Z[side] = np.vstack([self.Z[side], sol.z[sl]])[order]
+            self.offset[side] = np.concatenate([self.offset[side], sol.offset_mm[sl]])[order]
 
-    # the interval: first crossing of the threshold walking out from the estimate
-    ends: dict[int, float | None] = {}
-    bound_partners: list[int] = []  # partners that sit on a bound where the profile crosses
-    probes: list[np.ndarray] = []  # farthest points below the threshold on open / bound-closed sides
-    for side in (-1, 1):
-        z_line = np.concatenate([[z_hat[i]], zs[side]])
-        r_line = np.concatenate([[rss_min], rss[side]])
-        Z_line = np.vstack([z_hat[None, :], Zs[side]])
-        O_line = np.concatenate([[off_hat], Os[side]])
-        above = np.flatnonzero(r_line > threshold)
-        if above.size:
+    def interval(self, result: FitResult, rss_min: float, threshold: float) -> tuple[dict, list, list]:
+        """The first crossing of ``threshold`` walking out from the estimate on each side.
+
+        Returns ({side: end (SI) or None if open}, partners on a bound where the profile crosses,
+        probes: the farthest points (Z, offset) below the threshold on open or bound-closed sides).
+        """
+        problem, i, z_hat = self.ev.problem, self.i, self.z_hat
+        ends: dict[int, float | None] = {}
+        bound_partners: list[int] = []
+        probes: list = []
+        for side in (-1, 1):
+            z_line = np.concatenate([[z_hat[i]], self.z[side]])
+            r_line = np.concatenate([[rss_min], self.rss[side]])
+            Z_line = np.vstack([z_hat[None, :], self.Z[side]])
+            O_line = np.concatenate([[self.off_hat], self.offset[side]])
+            above = np.flatnonzero(r_line > threshold)
+            if not above.size:
+                ends[side] = None
+                probes.append((Z_line[-1], O_line[-1]))
+                continue
             k = above[0]
             frac = (threshold - r_line[k - 1]) / (r_line[k] - r_line[k - 1])
             z_end = z_line[k - 1] + frac * (z_line[k] - z_line[k - 1])
@@ -210,26 +262,7 @@ def _profile(ev, result: FitResult, i: int, z_hat, off_hat, rss_min, threshold, 
             if hits:
                 bound_partners.extend(hits)
                 probes.append((Z_line[k - 1], O_line[k - 1]))
-        else:
-            ends[side] = None
-            probes.append((Z_line[-1], O_line[-1]))
-    est.profile_ci95 = (ends[-1], ends[1])
-
-    # the profile as a curve, ascending, with the estimate
-    Z_all = np.vstack([Zs[-1][::-1], z_hat[None, :], Zs[1]])
-    r_all = np.concatenate([rss[-1][::-1], [rss_min], rss[1]])
-    O_all = np.concatenate([Os[-1][::-1], [off_hat], Os[1]])
-    order = np.argsort(Z_all[:, i], kind="stable")
-    Z_all, r_all, O_all = Z_all[order], r_all[order], O_all[order]
-    est.profile_others = problem.physical(Z_all)
-    est.profile_offset_m = O_all * POSITION_SCALE
-    est.profile_values = est.profile_others[:, i].copy()
-    est.profile_rss_m2 = r_all * POSITION_SCALE**2
-
-    if ends[-1] is not None and ends[1] is not None and not bound_partners:
-        est.identified, est.partner = "identified", None
-        return
-    _verdict(ev, est, i, z_hat, off_hat, probes, Z_all, r_all, threshold, data_mm)
+        return ends, bound_partners, probes
 
 
 def _verdict(ev, est: ParameterEstimate, i: int, z_hat, off_hat, probes, Z_all, r_all, threshold, data_mm) -> None:

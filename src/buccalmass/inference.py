@@ -511,16 +511,42 @@ def _piecewise(problem: InferProblem, *, n_starts: int, seed: int, progress) -> 
     +- 1.96 sqrt(diag(s^2 (J^T J + lambda D^T D)^-1)), s^2 = RSS / (n - tr A), plus the
     numerical floor mapped the same way, clipped to the bounds.
     """
-    from scipy.optimize import least_squares
-    from scipy.stats import qmc
-
     ev = _Evaluator(problem)
     data_mm = problem.data / POSITION_SCALE
     n, p = data_mm.size, problem.n_free
+    u = _piecewise_start(ev, data_mm, n_starts, seed, progress)
+    scores, solutions = _penalised_path(ev, data_mm, u, progress)
+    k = int(np.argmin([s["gcv_mm2"] for s in scores]))
+    u, J, Hinv, rss, trace_a, status = solutions[k]
+    lam = GCV_LAMBDAS[k]
+    z, c = u[:p], (u[p] if problem.fit_offset else 0.0)
+    theta = problem.physical(z)
+    s2 = rss / max(n - trace_a, 1.0)
+    lo, hi = _piecewise_bands(problem, theta, J, Hinv, s2)
+    x, ok = ev.model_mm(z[None, :])
+    converged = status > 0 and bool(ok[0])
+    result = InferResult(problem=problem, fit=None, theta=theta, model_m=(x[0] + c) * POSITION_SCALE, rss_m2=rss * POSITION_SCALE**2,
+                         sigma_m=math.sqrt(s2) * POSITION_SCALE, offset_m=c * POSITION_SCALE,
+                         piecewise=_piecewise_muscles(problem, theta, lo, hi),
+                         features={f.name: {"estimate": float(theta[i]), "ci95": [float(lo[i]), float(hi[i])], "unit": f.unit,
+                                            "interval": "Bayesian band of the penalised fit"} for i, f in enumerate(problem.free)},
+                         penalty={"lambda": lam, "rule": "generalised cross-validation (smallest n RSS / (n - tr A)^2 over the lambdas tried)",
+                                  "scores": scores, "effective_dof": trace_a,
+                                  "meaning": "lambda multiplies the sum of squared differences of neighbouring intervals' frequencies, in units of 30 Hz, against residuals in mm"},
+                         status="converged" if converged else "not converged: the largest number of evaluations was reached",
+                         converged=converged, n_evaluations=ev.n_evaluations)
+    if k in (0, len(GCV_LAMBDAS) - 1):
+        result.notes.append(f"GCV chose the {'largest' if k == 0 else 'smallest'} lambda tried ({lam:g}); the optimum may lie beyond")
+    return result
+
+
+def _piecewise_start(ev: _Evaluator, data_mm: np.ndarray, n_starts: int, seed: int, progress) -> np.ndarray:
+    """The best of constant levels of each muscle (a 2-D Sobol sample) and the default start, in
+    one batch: the unknowns (scaled; the offset [mm] last if fitted)."""
+    from scipy.stats import qmc
+
+    problem = ev.problem
     nf = len(problem.features)
-    D = _difference_matrix(problem)
-    use_off = problem.fit_offset
-    # starts: constant levels of each muscle (a 2-D Sobol sample) plus the default start, in one batch
     progress(f"evaluating {n_starts} constant-level starts")
     levels = qmc.Sobol(d=2, scramble=True, seed=seed).random_base2(int(math.ceil(math.log2(max(n_starts, 2)))))
     z_start = np.clip(problem.scaled(problem.start_values()), 0, 1)
@@ -529,17 +555,29 @@ def _piecewise(problem: InferProblem, *, n_starts: int, seed: int, progress) -> 
     starts[1:, :half] = levels[:, :1]
     starts[1:, half:nf] = levels[:, 1:2]
     x, ok = ev.model_mm(starts)
-    off = _best_offsets(np.nan_to_num(x), data_mm[None, :]) if use_off else np.zeros(len(starts))
+    off = _best_offsets(np.nan_to_num(x), data_mm[None, :]) if problem.fit_offset else np.zeros(len(starts))
     rss0 = (_residual_rows(x, ok, data_mm[None, :], off) ** 2).sum(axis=1)
     best = int(np.argmin(rss0))
-    u = np.r_[starts[best], [off[best]] if use_off else []]
-    q = p + int(use_off)
+    return np.r_[starts[best], [off[best]] if problem.fit_offset else []]
 
-    def split(u):
-        return u[:p], (u[p] if use_off else 0.0)
+
+def _penalised_path(ev: _Evaluator, data_mm: np.ndarray, u: np.ndarray, progress) -> tuple[list, list]:
+    """The penalised fit at each lambda of :data:`GCV_LAMBDAS`, each warm-started from the last.
+
+    Returns (a score per lambda: GCV [mm^2], RSS [m^2], effective unknowns; a solution per lambda:
+    (unknowns, J, (J^T J + lambda D^T D)^-1, RSS [mm^2], tr A, least_squares status))."""
+    from scipy.optimize import least_squares
+
+    problem = ev.problem
+    n, p = data_mm.size, problem.n_free
+    use_off = problem.fit_offset
+    D = _difference_matrix(problem)
+    Dq = np.hstack([D, np.zeros((D.shape[0], int(use_off)))])
+    lower = np.r_[np.zeros(p), [-np.inf] * int(use_off)]
+    upper = np.r_[np.ones(p), [np.inf] * int(use_off)]
 
     def jac_data(u):
-        z, c = split(u)
+        z, c = u[:p], (u[p] if use_off else 0.0)
         step = np.where(z + FD_STEP <= 1.0, FD_STEP, -FD_STEP)
         rows = np.repeat(z[None, :], p + 1, axis=0)
         rows[np.arange(1, p + 1), np.arange(p)] += step
@@ -552,54 +590,42 @@ def _piecewise(problem: InferProblem, *, n_starts: int, seed: int, progress) -> 
             J = np.hstack([J, np.ones((n, 1))])
         return r0, J
 
-    scores = []
-    solutions = []
+    cache: dict = {}
+
+    def both(u):
+        key = u.tobytes()
+        if key not in cache:
+            cache.clear()
+            cache[key] = jac_data(u)
+        return cache[key]
+
+    scores, solutions = [], []
     for lam in GCV_LAMBDAS:
         progress(f"penalised fit, lambda {lam:g}")
+        cache.clear()  # each lambda's fit evaluates its start afresh
         root = math.sqrt(lam)
-        Dq = np.hstack([D, np.zeros((D.shape[0], int(use_off)))])
-        cache = {}
-
-        def both(u):
-            key = u.tobytes()
-            if key not in cache:
-                cache.clear()
-                cache[key] = jac_data(u)
-            return cache[key]
-
-        def fun(u):
-            r0, _ = both(u)
-            return np.concatenate([r0, root * (Dq @ u)])
-
-        def jac(u):
-            _, J = both(u)
-            return np.vstack([J, root * Dq])
-
-        lower = np.r_[np.zeros(p), [-np.inf] * int(use_off)]
-        upper = np.r_[np.ones(p), [np.inf] * int(use_off)]
-        sol = least_squares(fun, np.clip(u, lower, upper), jac=jac, bounds=(lower, upper), method="trf", max_nfev=30,
+        sol = least_squares(lambda u: np.concatenate([both(u)[0], root * (Dq @ u)]), np.clip(u, lower, upper),
+                            jac=lambda u: np.vstack([both(u)[1], root * Dq]), bounds=(lower, upper), method="trf", max_nfev=30,
                             ftol=1e-8, xtol=1e-10, gtol=1e-8)
         u = sol.x
         r0, J = both(u)
         rss = float(r0 @ r0)
-        H = J.T @ J + lam * (Dq.T @ Dq)
-        Hinv = np.linalg.pinv(H)
+        Hinv = np.linalg.pinv(J.T @ J + lam * (Dq.T @ Dq))
         trace_a = float(np.trace(J @ Hinv @ J.T))
         gcv = n * rss / max(n - trace_a, 1.0) ** 2
         scores.append({"lambda": lam, "gcv_mm2": gcv, "rss_m2": rss * POSITION_SCALE**2, "effective_dof": trace_a})
         solutions.append((u.copy(), J, Hinv, rss, trace_a, int(sol.status)))
-    k = int(np.argmin([s["gcv_mm2"] for s in scores]))
-    u, J, Hinv, rss, trace_a, status = solutions[k]
-    lam = GCV_LAMBDAS[k]
-    z, c = split(u)
-    theta = problem.physical(z)
-    dof = max(n - trace_a, 1.0)
-    s2 = rss / dof
-    sd_z = np.sqrt(np.maximum(np.diag(Hinv) * s2, 0.0))
-    # the numerical floor through the same penalised solution map (fitting's rule)
-    floor_z = np.zeros(q)
+    return scores, solutions
+
+
+def _piecewise_bands(problem: InferProblem, theta: np.ndarray, J: np.ndarray, Hinv: np.ndarray, s2: float) -> tuple[np.ndarray, np.ndarray]:
+    """The 95 % Bayesian band of each unknown [Hz]: 1.96 sd from ``s2`` [mm^2] Hinv, plus the
+    numerical floor mapped through the same penalised solution (fitting's rule), within the bounds."""
     from .solve import SaveAt, Tolerances
 
+    p = problem.n_free
+    sd_z = np.sqrt(np.maximum(np.diag(Hinv) * s2, 0.0))
+    floor_z = np.zeros(J.shape[1])
     runs = [model_positions(problem, theta[None, :]), model_positions(problem, theta[None, :], rtol=FLOOR_REFERENCE_RTOL, dt=FLOOR_REFERENCE_DT),
             model_positions(problem, theta[None, :], rtol=Tolerances().rtol, dt=SaveAt().dt)]
     if all(ok.all() for _, ok in runs):
@@ -609,6 +635,11 @@ def _piecewise(problem: InferProblem, *, n_starts: int, seed: int, progress) -> 
     zq = 1.959963984540054  # normal 97.5 % point (Bayesian band)
     lo = np.clip(theta - (zq * sd_z[:p] + floor_z[:p]) * width, problem.low, problem.high)
     hi = np.clip(theta + (zq * sd_z[:p] + floor_z[:p]) * width, problem.low, problem.high)
+    return lo, hi
+
+
+def _piecewise_muscles(problem: InferProblem, theta: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> dict:
+    """Per muscle: the interval edges [s], the frequencies and their bands [Hz], and each interval."""
     edges = problem.pattern.edges(problem.end_s)
     nint = edges.size - 1
     muscles = {}
@@ -619,19 +650,4 @@ def _piecewise(problem: InferProblem, *, n_starts: int, seed: int, progress) -> 
                            "intervals": [{"start_s": float(edges[j]), "end_s": float(edges[j + 1]),
                                           "frequency_hz": {"estimate": float(theta[sl][j]), "ci95": [float(lo[sl][j]), float(hi[sl][j])]}}
                                          for j in range(nint)]}
-    features = {f.name: {"estimate": float(theta[i]), "ci95": [float(lo[i]), float(hi[i])], "unit": f.unit, "interval": "Bayesian band of the penalised fit"}
-                for i, f in enumerate(problem.free)}
-    x, ok = ev.model_mm(z[None, :])
-    model_m = (x[0] + c) * POSITION_SCALE
-    converged = status > 0 and bool(ok[0])
-    result = InferResult(problem=problem, fit=None, theta=theta, model_m=model_m, rss_m2=rss * POSITION_SCALE**2,
-                         sigma_m=math.sqrt(s2) * POSITION_SCALE, offset_m=c * POSITION_SCALE, piecewise=muscles,
-                         features=features,
-                         penalty={"lambda": lam, "rule": "generalised cross-validation (smallest n RSS / (n - tr A)^2 over the lambdas tried)",
-                                  "scores": scores, "effective_dof": trace_a,
-                                  "meaning": "lambda multiplies the sum of squared differences of neighbouring intervals' frequencies, in units of 30 Hz, against residuals in mm"},
-                         status="converged" if converged else "not converged: the largest number of evaluations was reached",
-                         converged=converged, n_evaluations=ev.n_evaluations)
-    if k in (0, len(GCV_LAMBDAS) - 1):
-        result.notes.append(f"GCV chose the {'largest' if k == 0 else 'smallest'} lambda tried ({lam:g}); the optimum may lie beyond")
-    return result
+    return muscles

@@ -226,10 +226,18 @@ def _figs_4_5(params: Parameters, results: dict, figures: dict, checks: list, no
         {"I2": limit, "A": limit_a, "B": limit_b},
         {"I2 alone": runs.i2_only, "I2 + I1/I3": runs.i2_i1i3, "A: F_oI2 × 3": runs.fo_x3, "B: τ / 3": runs.fast_activation},
     )
+    checks += _fig45_checks(params, results, runs, props, limit, float(sign_change), trans, limits_by_speed, limits_by_speed_steady)
+    checks += _fig4_shape_checks(params, results)
+
+
+def _fig45_checks(params: Parameters, results: dict, runs, props: dict, limit: float, sign_change: float, trans: float,
+                  limits_by_speed: dict, limits_by_speed_steady: dict) -> list:
+    """The report's rows of Figs 4 and 5: rest, the static limits, the peaks with and without
+    I1/I3 and under neuromodulation, I1/I3's sign change, latency, threshold and relaxation."""
     calib = "fixed by the calibration (docs/calibration.md), not a prediction"
     biting = "a biting displacement: at least the in vivo mean − 1 SD (0.56 − 0.02)"
-    checks += [
-        Check("rest: I2 length / optimal", "0.95", rest_ratio, 0.90, 1.00,
+    return [
+        Check("rest: I2 length / optimal", "0.95", results["rest_i2_length_ratio"], 0.90, 1.00,
               "paper Discussion: the model's 95 %", tolerance_reason="within half its gap to the in vivo 85 % (Yu et al. 1999): "
               "the rest position is a calibration choice the paper's conditions do not fix exactly (docs/calibration.md)"),
         Check("I2 alone, static limit [BML] (Fig 4c)", "≈ 0.45", limit, 0.40, 0.50, calib, calibrated=True),
@@ -272,7 +280,6 @@ def _figs_4_5(params: Parameters, results: dict, figures: dict, checks: list, no
             for speed, value in limits_by_speed.items() if float(speed) > 0
         ],
     ]
-    checks += _fig4_shape_checks(params, results)
 
 
 def _spans(intervals) -> str:

@@ -1,4 +1,4 @@
-"""Benchmark of ``buccalmass.fitting.fit`` (issue 11): three free parameters, one 8.5-s trace.
+"""Benchmark of ``buccalmass.fitting.fit``: three free parameters, one 8.5-s trace.
 
 Run ``python benchmarks/fit.py`` (from the repository, ``PYTHONPATH=src``); prints one JSON
 object.  Measured in this run, after a warm-up, on this machine:

@@ -19,7 +19,7 @@ raises :class:`~buccalmass.errors.SolverError` only when asked to
 
 The difference between the full and the quasi-static form is *not* a check:
 near the unstable equilibrium two correct forms may part by more than 0.005 BML
-(that is physics, issue 8).  It is reported as ``form_difference_bml`` with
+(that is physics, not a numerical error).  It is reported as ``form_difference_bml`` with
 the first time they part by more than :data:`FORM_DIFFERENCE_NOTICE_BML`.
 """
 

@@ -200,7 +200,7 @@ def quasi_static_velocity(x: float, act_i2: float, act_i1i3: float, maxwell_forc
 def quasi_static_velocity_loaded(
     x: float, act_i2: float, act_i1i3: float, maxwell_force: float, load_protracting: float, load_retracting: float, load_hold: float, p
 ) -> float:
-    """:func:`quasi_static_velocity` with an external axial force on the odontophore (closed loop, issue 14).
+    """:func:`quasi_static_velocity` with an external axial force on the odontophore (the closed loop).
 
     The load adds one term to the net axial force of eq 4 (anterior positive, like F1):
     ``load_protracting`` [N] while the sphere protracts (v > 0), ``load_retracting`` [N]

@@ -366,7 +366,7 @@ def _fig6_check(*args, **kwargs) -> Check:
     """A Fig 6 row of :func:`~buccalmass.analysis.behaviours.fig6_checks`: its range is our
     tolerance; the paper's band is the one its printed value stands for (:func:`stated_band`)."""
     row = Check(*args, **kwargs)
-    reasons = {"mean peak": "issue 8's range for synthetic recordings; the paper says only 'consistent with' the in vivo means",
+    reasons = {"mean peak": "our range for synthetic recordings; the paper says only 'consistent with' the in vivo means",
                "force is": "a majority of each kind, as the paper's own 7 of 9 and 5 of 6 are",
                "stable state": "a majority of each kind (the paper gives no count)"}
     reason = next((r for key, r in reasons.items() if key in row.quantity), "")

@@ -375,7 +375,7 @@ class DormandPrince:
         return np.append(problem.tolerances.atol, problem.tolerances.atol_scale_value * np.ones(dopri.N_WORK - N_STATE))
 
     def solve_with_events(self, problem: Problem, member: int, event: tuple[int, float, int], on_event, max_events: int = 1000):
-        """Integrate one member, stopping at state events (the seam for closed-loop inputs, issue 14).
+        """Integrate one member, stopping at state events (the seam for closed-loop inputs).
 
         ``event`` is (state index, level, direction): a zero of ``y[index] - level``
         crossed upwards (+1), downwards (-1) or either way (0), located on the dense

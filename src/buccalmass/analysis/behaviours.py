@@ -184,7 +184,7 @@ def i1i3_attractors(runs: Sequence[xr.Dataset], params: Parameters | None = None
 #: Tolerance on the model's *mean* peak per behaviour [BML].  Bites: 3 in vivo SDs
 #: (0.02 BML is from few MRI bites and is finer than the model claims to be; 3 SD
 #: still excludes the I2-only limit of 0.45 BML, paper Results).  Swallows: 0.10 BML,
-#: 1.4 in vivo SDs (issue 8's acceptance).  The paper itself says only "consistent with".
+#: 1.4 in vivo SDs (our acceptance for synthetic recordings).  The paper itself says only "consistent with".
 PEAK_TOLERANCE_BML = {"bite": 0.06, "swallow": 0.10}
 
 #: Accepted range of the model's mean peak per behaviour [BML]: in vivo mean ± tolerance.
@@ -535,7 +535,7 @@ def fig6_checks(summary: dict, check_cls) -> list:
     ``check_cls`` is :class:`buccalmass.reproduce.Check` (passed in so that analysis does
     not import the reporting layer).  Accepted ranges: the peak means' from
     :data:`PEAK_ACCEPTED_BML`, the counts a majority of each kind (the paper's own
-    counts, 7 of 9 and 5 of 6, are majorities; issue 8 asks for at least 5 of 9 and 4
+    counts, 7 of 9 and 5 of 6, are majorities; the rows accept at least 5 of 9 and 4
     of 6).
     """
     c, p, tm = summary["counts"], summary["peaks"], summary["timing"]
@@ -549,7 +549,7 @@ def fig6_checks(summary: dict, check_cls) -> list:
             q["mean_bml"], lo, hi,
             f"model {q['mean_bml']:.3f} ± {q['sd_bml']:.3f}, n = {q['n']}; the mean is "
             f"{'inside' if abs(q['mean_bml'] - q['in_vivo_mean_bml']) <= q['in_vivo_sd_bml'] else 'outside'} the in vivo "
-            f"mean ± 1 SD, {q['n_within_in_vivo_sd']} of {q['n']} runs inside it; the range is issue 8's, the paper says "
+            f"mean ± 1 SD, {q['n_within_in_vivo_sd']} of {q['n']} runs inside it; the range is ours, the paper says "
             f"only 'consistent with' the in vivo means",
         ))
     nb, ns = c["bites"], c["swallows"]

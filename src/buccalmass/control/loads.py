@@ -1,4 +1,4 @@
-"""External loads on the odontophore as pure compiled functions (issue 14; docs/control.md, "Loads").
+"""External loads on the odontophore as pure compiled functions (docs/control.md, "Loads").
 
 Every load enters the quasi-static force balance as three numbers [N], anterior positive
 (:func:`buccalmass.dynamics.quasi_static_velocity_loaded`): the force while the sphere

@@ -1,6 +1,6 @@
 """Controllers and loads as data: the description, its TOML form, and its compilation to arrays.
 
-A closed-loop controller (issue 14, docs/control.md) is a small Boolean circuit that reads
+A closed-loop controller (docs/control.md) is a small Boolean circuit that reads
 the mechanics back:
 
 * **signals** of the model (:data:`SIGNALS`): position, velocity, activations, I1/I3's axial

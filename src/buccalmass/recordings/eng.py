@@ -33,10 +33,9 @@ samples by rounding up, and a trace sampled below :data:`ANALYSIS_RATE_HZ` is
 interpolated band-limited to that rate before detection, so a peak between two
 samples is found at its height and time.  Traces below :data:`MIN_ENG_RATE_HZ`
 are refused with one line naming the minimum (too few samples inside a spike for
-its amplitude class to survive; measured, see the constant).  Before this, a
-recording at 1 kHz searched for the peak in the crossing sample only, so spikes
-were sorted by the height of their rising edge (issue 13: a bite read at 1 kHz
-gave "I1/I3 up to 4.9 Hz" instead of 25.9 Hz).
+its amplitude class to survive; measured, see the constant).  Rounding up matters:
+at 1 kHz a peak search rounded down would cover the crossing sample only, which
+lies on the spike's rising edge, and spikes would be sorted by its height.
 
 Departures from the paper
 -------------------------

@@ -15,7 +15,7 @@ matplotlib.use("Agg")
 import numpy as np  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
-__all__ = ["plot_fit"]
+__all__ = ["draw_profile", "plot_fit", "profile_figure"]
 
 _VERDICT = {"identified": "identified", "in_combination": "only with {partner}", "not_identified": "not identified"}
 
@@ -24,16 +24,21 @@ def plot_fit(result) -> Figure:
     """Data and fit [mm] over time [s] per trace, residuals [mm], and the profiles
     (ΔRSS / s² against each parameter's distance from its estimate, with the 95 % threshold and
     interval; for a parameter identified only in combination, its partner's re-optimised value
-    along the profile, dashed, right axis)."""
+    along the profile, dashed, right axis).
+
+    Parameters
+    ----------
+    result : buccalmass.fitting.FitResult
+        The fit.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure (not saved).
+    """
     problem = result.problem
-    n_traces = len(problem.traces)
     shown = [e for e in result.parameters if e.profile_values.size]
-    cols = min(3, max(len(shown), 1))
-    prof_rows = math.ceil(len(shown) / cols) if shown else 0
-    width = max(4.2 * n_traces, 4.2 * cols, 8.0)
-    fig = Figure(figsize=(width, 2.9 * (2 + prof_rows)), layout="constrained")
-    top, bottom = fig.subfigures(2, 1, height_ratios=[2, max(prof_rows, 0.01)]) if prof_rows else (fig, None)
-    axes = top.subplots(2, n_traces, squeeze=False, sharex="col")
+    fig, axes, prof_axes, bottom = profile_figure(len(problem.traces), len(shown))
     pos = 0
     offset_mm = result.offset_m * 1e3
     for k, trace in enumerate(problem.traces):
@@ -52,34 +57,77 @@ def plot_fit(result) -> Figure:
         axr.set_ylabel("data − fit [mm]")
         axr.set_title(f"residuals: rms {math.sqrt(np.mean((trace.x_m - model * 1e-3) ** 2)) * 1e3:.3g} mm", fontsize=9)
         pos += n
-    if bottom is not None:
-        prof_axes = bottom.subplots(prof_rows, cols, squeeze=False).ravel()
-        for ax in prof_axes[len(shown):]:
-            ax.set_visible(False)
-        handles = None
-        for ax, est in zip(prof_axes, shown):
-            handles = draw_profile(ax, est, result)
-            if est.partner is not None:  # the partner that keeps the profile flat, re-optimised along it
-                if est.partner == "offset":
-                    values, label = est.profile_offset_m * 1e3, "offset [mm]"
-                else:
-                    j = problem.names.index(est.partner)
-                    values, label = est.profile_others[:, j], f"{est.partner} [{_unit(problem.free[j].unit)}]"
-                twin = ax.twinx()
-                twin.plot(est.profile_values - est.estimate, values, "--", color="0.5", lw=1)
-                twin.set_ylabel(label, color="0.4", fontsize=7)
-                twin.tick_params(labelsize=7)
-            ax.set_title(_VERDICT[est.identified].format(partner=est.partner), fontsize=9)
-        if handles:
-            bottom.legend(handles=handles, loc="outside lower center", ncols=len(handles), fontsize=7, frameon=False)
+    handles = None
+    for ax, est in zip(prof_axes, shown):
+        handles = draw_profile(ax, est, result)
+        if est.partner is not None:  # the partner that keeps the profile flat, re-optimised along it
+            if est.partner == "offset":
+                values, label = est.profile_offset_m * 1e3, "offset [mm]"
+            else:
+                j = problem.names.index(est.partner)
+                values, label = est.profile_others[:, j], f"{est.partner} [{_unit(problem.free[j].unit)}]"
+            twin = ax.twinx()
+            twin.plot(est.profile_values - est.estimate, values, "--", color="0.5", lw=1)
+            twin.set_ylabel(label, color="0.4", fontsize=7)
+            twin.tick_params(labelsize=7)
+        ax.set_title(_VERDICT[est.identified].format(partner=est.partner), fontsize=9)
+    if handles:
+        bottom.legend(handles=handles, loc="outside lower center", ncols=len(handles), fontsize=7, frameon=False)
     fig.suptitle(f"fit: {result.status}", fontsize=10)
     return fig
+
+
+def profile_figure(n_traces: int, n_profiles: int) -> tuple:
+    """The layout of a fit's (and an inference's) figure: per trace a column of two panels
+    (data and model; residuals or pattern), and below them the profile panels, three a row.
+
+    Parameters
+    ----------
+    n_traces : int
+        Traces, one column each.
+    n_profiles : int
+        Profile panels (0: none, and no lower part).
+
+    Returns
+    -------
+    tuple
+        (the Figure, the upper axes (2, n_traces), the ``n_profiles`` profile axes (the grid's
+        unused ones hidden), the lower subfigure for the legend, or None without profiles).
+    """
+    cols = min(3, max(n_profiles, 1))
+    prof_rows = math.ceil(n_profiles / cols) if n_profiles else 0
+    width = max(4.2 * n_traces, 4.2 * cols, 8.0)
+    fig = Figure(figsize=(width, 2.9 * (2 + prof_rows)), layout="constrained")
+    top, bottom = fig.subfigures(2, 1, height_ratios=[2, max(prof_rows, 0.01)]) if prof_rows else (fig, None)
+    axes = top.subplots(2, n_traces, squeeze=False, sharex="col")
+    prof_axes = []
+    if bottom is not None:
+        grid = bottom.subplots(prof_rows, cols, squeeze=False).ravel()
+        for ax in grid[n_profiles:]:
+            ax.set_visible(False)
+        prof_axes = list(grid[:n_profiles])
+    return fig, axes, prof_axes, bottom
 
 
 def draw_profile(ax, est, result) -> list:
     """One profile panel: ΔRSS/s² [-] (from 0) against the parameter's distance from its estimate
     (its own unit, the estimate in the label), the 95 % threshold, and the interval (numerical
-    floor included) as a bar on the threshold.  Returns the legend handles."""
+    floor included) as a bar on the threshold.
+
+    Parameters
+    ----------
+    ax : matplotlib.axes.Axes
+        The panel to draw in.
+    est : buccalmass.fitting.ParameterEstimate
+        The parameter's estimate with its profile.
+    result : buccalmass.fitting.FitResult
+        The fit (its RSS [m^2], residual SD [m] and threshold [m^2]).
+
+    Returns
+    -------
+    list
+        The legend handles (profile, threshold, interval, estimate).
+    """
     from matplotlib.ticker import MaxNLocator, ScalarFormatter
 
     s2 = result.sigma_m**2

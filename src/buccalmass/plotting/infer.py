@@ -15,7 +15,7 @@ matplotlib.use("Agg")
 import numpy as np  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
-from .fit import _VERDICT, _short, draw_profile  # noqa: E402
+from .fit import _VERDICT, _short, draw_profile, profile_figure  # noqa: E402
 
 __all__ = ["plot_infer"]
 
@@ -26,16 +26,21 @@ _LABELS = {"i2": "I2", "i1i3": "I1/I3"}
 def plot_infer(result) -> Figure:
     """Data and fit [mm] over time [s] per trace; the inferred stimulation [Hz] over time with the
     95 % bands (bursts: onset and offset intervals as shaded spans, the frequency interval as a
-    band; piecewise: the band per interval); the features' profiles (ΔRSS/s² [-])."""
+    band; piecewise: the band per interval); the features' profiles (ΔRSS/s² [-]).
+
+    Parameters
+    ----------
+    result : buccalmass.inference.InferResult
+        The inference.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure (not saved).
+    """
     problem = result.problem
-    n_traces = len(problem.traces)
     shown = [e for e in result.fit.parameters if e.profile_values.size] if result.fit is not None else []
-    cols = min(3, max(len(shown), 1))
-    prof_rows = math.ceil(len(shown) / cols) if shown else 0
-    width = max(4.2 * n_traces, 4.2 * cols, 8.0)
-    fig = Figure(figsize=(width, 2.9 * (2 + prof_rows)), layout="constrained")
-    top, bottom = fig.subfigures(2, 1, height_ratios=[2, max(prof_rows, 0.01)]) if prof_rows else (fig, None)
-    axes = top.subplots(2, n_traces, squeeze=False, sharex="col")
+    fig, axes, prof_axes, bottom = profile_figure(len(problem.traces), len(shown))
     pos = 0
     for k, trace in enumerate(problem.traces):
         n = trace.time_s.size
@@ -49,16 +54,12 @@ def plot_infer(result) -> Figure:
         ax.legend(fontsize=7, loc="best")
         _pattern(axes[1, k], result)
         pos += n
-    if bottom is not None:
-        prof_axes = bottom.subplots(prof_rows, cols, squeeze=False).ravel()
-        for ax in prof_axes[len(shown):]:
-            ax.set_visible(False)
-        handles = None
-        for ax, est in zip(prof_axes, shown):
-            handles = draw_profile(ax, est, result.fit)
-            ax.set_title(f"{est.name}: " + _VERDICT[est.identified].format(partner=est.partner), fontsize=8)
-        if handles:
-            bottom.legend(handles=handles, loc="outside lower center", ncols=len(handles), fontsize=7, frameon=False)
+    handles = None
+    for ax, est in zip(prof_axes, shown):
+        handles = draw_profile(ax, est, result.fit)
+        ax.set_title(f"{est.name}: " + _VERDICT[est.identified].format(partner=est.partner), fontsize=8)
+    if handles:
+        bottom.legend(handles=handles, loc="outside lower center", ncols=len(handles), fontsize=7, frameon=False)
     fig.suptitle(f"infer ({problem.pattern.kind}): {result.status}", fontsize=10)
     return fig
 

@@ -75,12 +75,9 @@ def parse_memory(text: str, option: str = "--max-memory") -> int:
         The size [B].
     """
     m = _MEMORY.match(str(text))
-    unit = m["u"].lower() if m else ""
-    if m is None or unit not in _UNITS:
-        raise InputError(f"{option} {text!r}: expected a size such as 2GB, 500MB or 1e9 (bytes)")
     try:
-        value = float(m["n"]) * _UNITS[unit]
-    except ValueError:
+        value = float(m["n"]) * _UNITS[m["u"].lower()]
+    except (TypeError, KeyError, ValueError):  # no match, an unknown unit, a number such as "1.2.3"
         raise InputError(f"{option} {text!r}: expected a size such as 2GB, 500MB or 1e9 (bytes)") from None
     if not (math.isfinite(value) and value >= 1):
         raise InputError(f"{option} {text!r}: must be a positive size")
@@ -98,14 +95,33 @@ def output_memory_bytes(samples: int, suffix: str, members: int = 1) -> int:
         The output's file suffix (``".nc"`` or ``".csv"``; any other counts as NetCDF).
     members : int
         Members held at once [-].
+
+    Returns
+    -------
+    int
+        The estimate [B].
     """
     return int(samples) * int(members) * BYTES_PER_SAMPLE.get(suffix.lower(), BYTES_PER_SAMPLE[".nc"])
 
 
 def sample_count(duration_s: float, dt_s: float) -> int:
-    """Samples of the output grid (:func:`buccalmass.timegrid.output_grid`): every ``dt_s`` [s] from 0
-    and the end ``duration_s`` [s].
+    """Samples of the output grid (:func:`buccalmass.timegrid.output_grid`): every ``dt_s`` from 0
+    and the end ``duration_s``.
 
+    Parameters
+    ----------
+    duration_s : float
+        Length of the run [s].
+    dt_s : float
+        Output sample spacing [s].
+
+    Returns
+    -------
+    int
+        Samples [-].
+
+    Examples
+    --------
     >>> sample_count(8.5, 1e-3), sample_count(5.0, 100.0)
     (8501, 2)
     """
@@ -135,17 +151,14 @@ def check_output_memory(duration_s: float, dt_s: float, suffix: str, budget_byte
     from .timegrid import MAX_OUTPUT_SAMPLES
 
     samples = sample_count(duration_s, dt_s)
-    if samples > MAX_OUTPUT_SAMPLES:  # beyond any budget: the engine's limit (raising --max-memory would not help)
-        raise InputError(
-            f"--dt {dt_s:g} s over {duration_s:g} s is {samples:.3g} output samples (limit {MAX_OUTPUT_SAMPLES:,}); "
-            f"raise --dt or shorten the run"
-        )
     need = output_memory_bytes(samples, suffix)
+    run = f"--dt {dt_s:g} s over {duration_s:g} s is"
+    if samples > MAX_OUTPUT_SAMPLES:  # beyond any budget: the engine's limit (raising --max-memory would not help)
+        raise InputError(f"{run} {samples:.3g} output samples (limit {MAX_OUTPUT_SAMPLES:,}); raise --dt or shorten the run")
     if need > budget_bytes:
         raise InputError(
-            f"--dt {dt_s:g} s over {duration_s:g} s is {samples:,} samples, about {_size_text(need)} of memory for "
-            f"{what} (--max-memory {_size_text(budget_bytes)}); raise --dt, shorten the run, or raise --max-memory "
-            f"(e.g. --max-memory {math.ceil(need / 1e9)}GB)"
+            f"{run} {samples:,} samples, about {_size_text(need)} of memory for {what} (--max-memory {_size_text(budget_bytes)}); "
+            f"raise --dt, shorten the run, or raise --max-memory (e.g. --max-memory {math.ceil(need / 1e9)}GB)"
         )
 
 

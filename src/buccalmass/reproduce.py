@@ -11,6 +11,7 @@ from __future__ import annotations
 import json
 import math
 import re
+import sys
 import time
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -582,10 +583,28 @@ def run_reproduction(
     failed run leaves ``out_dir`` as it was.  ``provenance``
     (:func:`buccalmass.provenance.provenance`, default: built from ``params``) goes
     into ``summary.json`` and ``report.md``.
-    """
-    from .provenance import provenance as make_provenance
 
+    Parameters
+    ----------
+    out_dir : str or Path
+        Output folder.
+    params : Parameters or None
+        The parameters [SI units]; ``None``: the defaults.
+    progress : bool
+        Show a progress bar (on standard error, and only when it is a terminal).
+    provenance : dict or None
+        The provenance record; ``None``: built from ``params``.
+
+    Returns
+    -------
+    dict
+        The summary (the content of ``summary.json``).
+    """
+    from rich.console import Console
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+    from .progress import is_terminal
+    from .provenance import provenance as make_provenance
 
     params = params or Parameters.default()
     out_dir = Path(out_dir)
@@ -595,7 +614,10 @@ def run_reproduction(
     notes: list[str] = []
     steps = _available_steps()
     started = time.perf_counter()
-    with Progress(TextColumn("{task.description}"), BarColumn(), TimeElapsedColumn(), disable=not progress, transient=False) as bar:
+    # on standard error and only on a terminal, as every command's bar (buccalmass.progress)
+    shown = progress and is_terminal(sys.stderr)
+    with Progress(TextColumn("{task.description}"), BarColumn(), TimeElapsedColumn(), console=Console(file=sys.stderr),
+                  disable=not shown, transient=True) as bar:
         task = bar.add_task("reproduce", total=len(steps) + 1)
         for label, step in steps:
             bar.update(task, description=label)

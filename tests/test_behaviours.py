@@ -19,15 +19,14 @@ import json
 import numpy as np
 import pytest
 
+from buccalmass.analysis.behaviour_report import fig6_checks, report_lines
 from buccalmass.analysis.behaviours import (
     PEAK_ACCEPTED_BML,
     behaviour_set_summary,
-    fig6_checks,
     i1i3_active_axial_force,
     i1i3_active_impulse,
     i1i3_attractor,
     i1i3_force_verdict,
-    report_lines,
     run_behaviour,
 )
 from buccalmass.recordings import default_behaviour_set
@@ -233,7 +232,8 @@ def test_batch_members_cut_at_their_own_duration(behaviours):
 def test_sensitivity_numbers_from_arrays_equal_the_cut_datasets(params, behaviours):
     # the sensitivity tables take peaks and verdicts from the solve layer's arrays; they must be the
     # numbers of the Datasets cut per member (_simulate_members), exactly: one cut rule, one quadrature
-    from buccalmass.analysis.behaviours import _batch_verdicts, _simulate_members, i1i3_force_verdict
+    from buccalmass.analysis.behaviour_sensitivity import _batch_verdicts
+    from buccalmass.analysis.behaviours import _simulate_members, i1i3_force_verdict
     from buccalmass.recordings import recording_to_stimulus
     from buccalmass.recordings.synth import EMG_CHANNEL, ENG_CHANNEL
 
@@ -301,7 +301,7 @@ def test_fig6(runs):
 
 
 def test_i2_drive_sensitivity(reproduction, summary):
-    from buccalmass.analysis.behaviours import I2_DRIVE_LEVELS_HZ, sensitivity_lines
+    from buccalmass.analysis.behaviour_sensitivity import I2_DRIVE_LEVELS_HZ, sensitivity_lines
 
     # the table `reproduce` computed (i2_drive_sensitivity at I2_DRIVE_LEVELS_HZ, 10-30 Hz; session fixture)
     table = reproduction[1]["fig6_i2_drive_sensitivity"]
@@ -322,7 +322,7 @@ def test_i2_drive_sensitivity(reproduction, summary):
 
 
 def test_swallow_duration_sensitivity(reproduction):
-    from buccalmass.analysis.behaviours import SWALLOW_DURATION_FACTORS, duration_sensitivity_lines
+    from buccalmass.analysis.behaviour_sensitivity import SWALLOW_DURATION_FACTORS, duration_sensitivity_lines
 
     # the table `reproduce` computed (swallow_duration_sensitivity at SWALLOW_DURATION_FACTORS; session fixture)
     rows = reproduction[1]["fig6_swallow_duration_sensitivity"]

@@ -317,16 +317,14 @@ def _fig4_shape_checks(params: Parameters, results: dict) -> list:
 
 
 def _fig6(params: Parameters, results: dict, figures: dict, checks: list, notes: list) -> None:
-    from .analysis.behaviours import (
-        behaviour_set_summary,
+    from .analysis.behaviour_report import fig6_checks, report_lines
+    from .analysis.behaviour_sensitivity import (
         duration_sensitivity_lines,
-        fig6_checks,
         i2_drive_sensitivity,
-        report_lines,
-        run_behaviour,
         sensitivity_lines,
         swallow_duration_sensitivity,
     )
+    from .analysis.behaviours import behaviour_set_summary, run_behaviour
     from .plotting.fig6 import plot_fig6
     from .recordings.synth import default_behaviour_set
 
@@ -364,7 +362,7 @@ def _fig6(params: Parameters, results: dict, figures: dict, checks: list, notes:
 
 
 def _fig6_check(*args, **kwargs) -> Check:
-    """A Fig 6 row of :func:`~buccalmass.analysis.behaviours.fig6_checks`: its range is our
+    """A Fig 6 row of :func:`~buccalmass.analysis.behaviour_report.fig6_checks`: its range is our
     tolerance; the paper's band is the one its printed value stands for (:func:`stated_band`)."""
     row = Check(*args, **kwargs)
     reasons = {"mean peak": "our range for synthetic recordings; the paper says only 'consistent with' the in vivo means",

@@ -199,7 +199,7 @@ def test_library_warnings_are_one_line_once():
 
 
 def test_equilibria_text_has_one_labelled_coordinate_per_line():
-    from buccalmass.analysis.equilibria import equilibria_report
+    from buccalmass.analysis.equilibria_report import equilibria_report
     from buccalmass.commands.equilibria import format_equilibria_report
     from buccalmass.params import Parameters
 

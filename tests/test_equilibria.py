@@ -7,6 +7,8 @@ import numpy as np
 import pytest
 
 from buccalmass.analysis import equilibria as E
+from buccalmass.analysis import equilibria_report as R
+from buccalmass.analysis import settling as S
 from buccalmass.analysis import equilibrium_figures as F
 from buccalmass.commands.equilibria import format_equilibria_report
 from buccalmass.errors import InputError
@@ -42,7 +44,7 @@ def test_fig7b_i2_maximal_one_stable_equilibrium_at_most_045(act):
     # paper Fig 7b / Discussion: one stable equilibrium, "to a maximum of 0.45 BML from rest"
     eq = E.find_equilibria(act, 0.0, P)
     assert len(eq) == 1 and eq[0].attracting
-    reached = E.settle(0.0, act, 0.0, P)  # from rest, the sphere protracts onto the set's posterior edge
+    reached = S.settle(0.0, act, 0.0, P)  # from rest, the sphere protracts onto the set's posterior edge
     assert reached == pytest.approx(_bml(eq[0].lo_m), abs=1e-3)
     if act == A2_MAX:
         assert _bml(eq[0].lo_m) == pytest.approx(0.45, abs=0.01)
@@ -67,10 +69,10 @@ def test_stable_equilibria_are_long_time_limits_and_unstable_ones_separate(acts)
         lo, hi = _bml(e.lo_m), _bml(e.hi_m)
         if e.attracting:
             for x0 in (lo - 0.02, hi + 0.02):
-                assert lo - 1e-3 <= E.settle(x0, *acts, P) <= hi + 1e-3
+                assert lo - 1e-3 <= S.settle(x0, *acts, P) <= hi + 1e-3
         elif e.stability == "unstable":
-            below = E.settle(lo - 0.005, *acts, P)
-            above = E.settle(hi + 0.005, *acts, P)
+            below = S.settle(lo - 0.005, *acts, P)
+            above = S.settle(hi + 0.005, *acts, P)
             prev, nxt = eq[k - 1], eq[k + 1]
             assert _bml(prev.lo_m) - 1e-3 <= below <= _bml(prev.hi_m) + 1e-3
             assert _bml(nxt.lo_m) - 1e-3 <= above <= _bml(nxt.hi_m) + 1e-3
@@ -90,15 +92,15 @@ def test_linearisation_signs():
 
 
 def test_basin_boundary_against_simulation():
-    xb = E.basin_boundary(A13_MAX, P)
+    xb = S.basin_boundary(A13_MAX, P)
     unstable = [e for e in E.find_equilibria(0.0, A13_MAX, P) if e.stability == "unstable"][0]
     assert _bml(unstable.lo_m) <= xb <= _bml(unstable.hi_m) + 1e-12
-    assert E.settle(xb + 0.002, 0.0, A13_MAX, P) > 0.5
-    assert E.settle(_bml(unstable.lo_m) - 0.002, 0.0, A13_MAX, P) < 0.0
+    assert S.settle(xb + 0.002, 0.0, A13_MAX, P) > 0.5
+    assert S.settle(_bml(unstable.lo_m) - 0.002, 0.0, A13_MAX, P) < 0.0
 
 
 def test_report_is_json_and_summary_entries():
-    rep = E.equilibria_report(0.0, A13_MAX, P)
+    rep = R.equilibria_report(0.0, A13_MAX, P)
     json.dumps(rep)
     assert len(rep["equilibria"]) == 3
     text = format_equilibria_report(rep)
@@ -121,7 +123,7 @@ def test_bad_activation(bad):
     with pytest.raises(InputError, match="activation"):
         E.find_equilibria(bad, 0.0)
     with pytest.raises(InputError, match="activation"):
-        E.equilibria_report(0.0, bad)
+        R.equilibria_report(0.0, bad)
 
 
 def test_plots_return_figures():
@@ -137,7 +139,8 @@ def test_plots_return_figures():
 
 
 def test_fig7b_reached_from_rest_first_then_the_zone():
-    from buccalmass.analysis.equilibria import equilibria_report, maximal_activations
+    from buccalmass.analysis.equilibria import maximal_activations
+    from buccalmass.analysis.equilibria_report import equilibria_report
     from buccalmass.commands.equilibria import format_equilibria_report
 
     a2, _ = maximal_activations()
@@ -173,10 +176,10 @@ def test_settle_many_agrees_with_an_independent_integrator():
     # with the holding inputs; both at rtol 1e-8, so they agree to ~1e-6 BML
     a2, a13 = E.maximal_activations()
     cases = [(0.0, a2, 0.0, 0.0), (0.2, 0.0, a13, 0.0), (0.3, 0.3, 0.2, 0.05)]
-    batch = E.settle_many(*zip(*cases))
+    batch = S.settle_many(*zip(*cases))
     for (x0, u, w, fm), b in zip(cases, batch):
         assert b == pytest.approx(_scipy_held_run(x0, u, w, fm, 200.0), abs=1e-6)
     assert batch[0] == pytest.approx(0.45, abs=0.005)  # paper Fig 7b: 0.45 BML from rest
     # invariant: the output grid does not change the steps (dense output), so a trajectory's end is the settled position
-    run = E.constant_activation_run(0.3, 0.3, 0.2, maxwell_force=0.05, duration=200.0, n_out=20)
+    run = S.constant_activation_run(0.3, 0.3, 0.2, maxwell_force=0.05, duration=200.0, n_out=20)
     assert run["x_bml"][-1] == pytest.approx(batch[2], abs=1e-9)

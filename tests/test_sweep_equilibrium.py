@@ -5,7 +5,8 @@ import numpy as np
 import xarray as xr
 
 from buccalmass.analysis.behaviours import end_attractors
-from buccalmass.analysis.equilibria import find_equilibria, settle_many
+from buccalmass.analysis.equilibria import find_equilibria
+from buccalmass.analysis.settling import settle_many
 from buccalmass.params import Parameters
 from buccalmass.solve import SaveAt, simulate
 from buccalmass.stimulus import parse_pulses

@@ -76,7 +76,7 @@ def test_basin_table_computes_only_the_nodes_it_needs_and_the_same_values(monkey
     # the table computed node by node on first use, against the whole table computed up front, on a
     # 5 x 5 grid (25 find_equilibria); independent derivation: bilinear interpolation of basin_boundary
     from buccalmass.analysis import timing
-    from buccalmass.analysis.equilibria import basin_boundary
+    from buccalmass.analysis.settling import basin_boundary
     from buccalmass.params import Parameters
 
     p = Parameters.default().record

@@ -88,7 +88,8 @@ def reference_lines(params: Parameters) -> list[tuple[str, float, str]]:
     list of (str, float, str or tuple)
         Label, displacement from rest [BML] and matplotlib line style of each line.
     """
-    from .analysis.equilibria import equilibria_list, maximal_activations
+    from .analysis.equilibria import maximal_activations
+    from .analysis.equilibria_report import equilibria_list
     from .analysis.protocols import transition_bml
 
     a2, a13 = maximal_activations(params)
@@ -198,7 +199,7 @@ def movie_frames(run: xr.Dataset, params: Parameters, times: np.ndarray, *, refe
     """
     from .plotting.cutaway import CutawayGeometry, MovieFrame
 
-    from .analysis.equilibria import equilibria_list
+    from .analysis.equilibria_report import equilibria_list
 
     frame = MovieFrame(run, CutawayGeometry.from_params(params), references, title, dpi=dpi)
     time_s = run["time"].values

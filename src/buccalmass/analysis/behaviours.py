@@ -71,7 +71,7 @@ import numpy as np
 import xarray as xr
 
 from ..params import Parameters
-from .equilibria import ATTRACTOR_RTOL, end_attractors  # the physics; re-exported here
+from .settling import ATTRACTOR_RTOL, end_attractors  # the physics; re-exported here
 from ..recordings import default_behaviour_set, recording_to_stimulus
 from ..recordings.synth import EMG_CHANNEL, ENG_CHANNEL, SyntheticBehaviour
 from ..reference import IN_VIVO_PEAK_BML
@@ -145,7 +145,7 @@ def i1i3_attractors(runs: Sequence[xr.Dataset], params: Parameters | None = None
 
     Every run's final state (position and Maxwell force) is continued at its final
     activations for ``settle_s`` [s], all runs in one compiled batch
-    (:func:`~buccalmass.analysis.equilibria.settle_many`).
+    (:func:`~buccalmass.analysis.settling.settle_many`).
 
     Returns
     -------

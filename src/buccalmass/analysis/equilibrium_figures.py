@@ -12,7 +12,9 @@ import numpy as np
 
 from ..dynamics import quasi_static_velocity
 from ..errors import InputError
-from .equilibria import _check_activation, _values, constant_activation_run, equilibria_report, find_equilibria, maximal_activations, settle
+from .equilibria import _check_activation, _values, find_equilibria, maximal_activations
+from .equilibria_report import equilibria_report
+from .settling import constant_activation_run, settle
 
 __all__ = ["FIG7_STARTS_BML", "fig7_cases", "fig7", "fig7_data", "fig7_summary", "bifurcation"]
 

@@ -30,7 +30,7 @@ state passes its offset a0 (eq 6c; ~0.5 s after onset, the paper's latency) its
 active force is exactly zero, so the sphere follows the I2-only trajectory
 x_2(t).  At that instant t_on the prediction compares x_2(t_on) with the
 basin boundary of I1/I3 at the activation its burst reaches (4 s at f), with I2
-held at its activation at t_on (:func:`buccalmass.analysis.equilibria.basin_boundary`):
+held at its activation at t_on (:func:`buccalmass.analysis.settling.basin_boundary`):
 anterior means a bite-sized protraction (the protracted stable state, 0.58 BML, is
 bite-sized), posterior means I1/I3 retracts.  Frequencies below I1/I3's 5-Hz
 threshold never activate it: I2 alone, swallow-sized.
@@ -52,7 +52,7 @@ from ..reference import IN_VIVO_PEAK_BML
 from ..solve import SaveAt, simulate
 from ..solvers import DOP853
 from ..stimulus import Stimulus, square_pulses
-from .equilibria import basin_boundary
+from .settling import basin_boundary
 from .static import activation_after
 
 __all__ = [

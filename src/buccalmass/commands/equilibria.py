@@ -27,7 +27,7 @@ def run(i2: str, i1i3: str, as_json: bool, set_values: Optional[List[str]]) -> N
     set_values : list of str or None
         ``--set NAME=VALUE`` texts [SI units].
     """
-    from ..analysis.equilibria import equilibria_report
+    from ..analysis.equilibria_report import equilibria_report
 
     params = parameters(set_values, None)
     act_i2, act_i1i3 = activation(i2, "--i2"), activation(i1i3, "--i1i3")
@@ -37,7 +37,7 @@ def run(i2: str, i1i3: str, as_json: bool, set_values: Optional[List[str]]) -> N
 
 
 def format_equilibria_report(report: dict) -> str:
-    """Human-readable text of :func:`~buccalmass.analysis.equilibria.equilibria_report`: one labelled coordinate per line.
+    """Human-readable text of :func:`~buccalmass.analysis.equilibria_report.equilibria_report`: one labelled coordinate per line.
 
     Two coordinates are shown, never mixed on one line: ``x``, the sphere's
     displacement from rest in buccal-mass lengths [BML], and ``X``, the position of
@@ -46,7 +46,7 @@ def format_equilibria_report(report: dict) -> str:
     Parameters
     ----------
     report : dict
-        The report (:func:`~buccalmass.analysis.equilibria.equilibria_report`).
+        The report (:func:`~buccalmass.analysis.equilibria_report.equilibria_report`).
 
     Returns
     -------

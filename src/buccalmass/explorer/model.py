@@ -214,7 +214,7 @@ def run_summary(run: xr.Dataset, params: Parameters) -> dict:
     final position, and whether the run reached it (|v| < 0.1 mm/s and within it, or
     within 0.01 BML of a point).
     """
-    from ..analysis.equilibria import equilibria_report
+    from ..analysis.equilibria_report import equilibria_report
 
     end = {k: float(run[k].values[-1]) for k in ("x_bml", "v_m_s", "act_i2", "act_i1i3")}
     report = equilibria_report(min(max(end["act_i2"], 0.0), 1.0), min(max(end["act_i1i3"], 0.0), 1.0), params)
@@ -236,8 +236,8 @@ def run_summary(run: xr.Dataset, params: Parameters) -> dict:
 
 def phase_portrait(act_i2: float, act_i1i3: float, params: Parameters, n: int = 221) -> dict:
     """Fig 7 at constant activations: the relaxed phase curve v(X) at F_M = 0 over
-    displacements [BML] and the equilibria (:func:`buccalmass.analysis.equilibria.equilibria_report`)."""
-    from ..analysis.equilibria import equilibria_report
+    displacements [BML] and the equilibria (:func:`buccalmass.analysis.equilibria_report.equilibria_report`)."""
+    from ..analysis.equilibria_report import equilibria_report
     from ..dynamics import quasi_static_velocity
 
     a2, a13 = min(max(act_i2, 0.0), 1.0), min(max(act_i1i3, 0.0), 1.0)

@@ -283,7 +283,7 @@ class MovieFrame:
 
     def draw(self, t: float, equilibria=None) -> None:
         """Move everything to time ``t`` [s] and render; ``equilibria`` (optional): the
-        ``equilibria`` list of :func:`buccalmass.analysis.equilibria.equilibria_report` at the
+        ``equilibria`` list of :func:`buccalmass.analysis.equilibria_report.equilibria_report` at the
         activations of that moment, marked on the trace at the cursor.
 
         The still parts are rendered once; each frame restores them and draws only the

@@ -117,7 +117,7 @@ class SweepJob:
 
 
 #: Relative tolerance [-] of the continuation that finds the equilibrium a member ends in
-#: (:func:`buccalmass.analysis.equilibria.end_attractors`; the Fig 6 report uses 1e-8).
+#: (:func:`buccalmass.analysis.settling.end_attractors`; the Fig 6 report uses 1e-8).
 #: Measured on the first 2,048 members of benchmarks/sweep.py's design (2 threads, 03:35 UTC):
 #: the settled positions differ from those at 1e-8 by at most 5.0e-5 BML at 1e-5 (4.7e-4 at
 #: 1e-4, 5.1e-6 at 1e-6), no label changes, and the continuation takes 48 steps per member
@@ -150,7 +150,7 @@ def solve_members(stimuli, params, duration: float, dt: float, form: str, time_c
     dict
         ``{name: array}`` for :data:`~buccalmass.sweeps.store.OUTPUTS` (and time courses), member first.
     """
-    from ..analysis.equilibria import end_attractors
+    from ..analysis.settling import end_attractors
     from ..solve import SaveAt, simulate
 
     # plain arrays, not a Dataset: a worker process never imports xarray (docs/sweeps.md, "Throughput")

@@ -50,7 +50,7 @@ def _outputs() -> dict[str, tuple[str, Any, str, str]]:
 
 
 #: The equilibrium each open-loop member's run ends in, classified per chunk on the worker
-#: (:func:`buccalmass.analysis.equilibria.end_attractors`, the Fig 6 report's definition):
+#: (:func:`buccalmass.analysis.settling.end_attractors`, the Fig 6 report's definition):
 #: name -> (dtype, fill value, units, long name).
 END_EQUILIBRIUM: dict[str, tuple[str, Any, str, str]] = {
     "end_equilibrium_bml": ("float64", np.nan, "BML", "where the run's final state settles with its final activations held "

@@ -25,7 +25,20 @@ def _complex_list(values):
 
 def equilibria_list(act_i2: float, act_i1i3: float, params=None) -> list[dict]:
     """The ``equilibria`` entry of :func:`equilibria_report` alone (no run from rest): what a movie
-    frame draws (:func:`buccalmass.movie.movie_frames`)."""
+    frame draws (:func:`buccalmass.movie.movie_frames`).
+
+    Parameters
+    ----------
+    act_i2, act_i1i3 : float
+        Activations Act [-].
+    params : Parameters, record or None
+        The parameters; ``None``: the defaults.
+
+    Returns
+    -------
+    list of dict
+        The equilibria, posterior to anterior (the fields of :func:`equilibria_report`'s ``equilibria``).
+    """
     p = _values(params)
     eq = find_equilibria(act_i2, act_i1i3, p)
     out = []
@@ -58,6 +71,13 @@ def equilibria_list(act_i2: float, act_i1i3: float, params=None) -> list[dict]:
 
 def equilibria_report(act_i2: float, act_i1i3: float, params=None) -> dict:
     """Every equilibrium at constant activations, JSON-ready (``buccalmass equilibria``).
+
+    Parameters
+    ----------
+    act_i2, act_i1i3 : float
+        Activations Act [-].
+    params : Parameters, record or None
+        The parameters; ``None``: the defaults.
 
     Returns
     -------

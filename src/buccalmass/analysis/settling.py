@@ -87,6 +87,28 @@ def held_runs(x0_bml, act_i2, act_i1i3, maxwell_force=0.0, params=None, *, durat
     output times [s] starting at 0.  Returns an array (member, time, state) in the order
     of :mod:`buccalmass.dynamics` (X [m], V [m/s], a_I2, a_I1I3 [-], F_M [N]).
 
+    Parameters
+    ----------
+    x0_bml : array_like
+        Start positions, displacement from rest [BML].
+    act_i2, act_i1i3 : array_like
+        Held activations Act [-].
+    maxwell_force : array_like
+        Maxwell force at the start F_M [N].
+    params : Parameters, record, list of Parameters or None
+        One set for every member, one per member, or ``None`` for the defaults.
+    duration : float
+        Length of the runs [s].
+    t_out : array_like
+        Ascending output times from 0 [s].
+    rtol : float
+        Relative tolerance of the solver [-].
+
+    Returns
+    -------
+    numpy.ndarray
+        States (member, time, state) [SI units].
+
     Raises
     ------
     SolverError
@@ -99,6 +121,21 @@ def constant_activation_run(x0_bml: float, act_i2: float, act_i1i3: float, param
                             maxwell_force: float = 0.0, n_out: int = 400):
     """Quasi-static motion at constant activation from X0, F_M(0) [N] (:func:`held_runs`,
     output on a grid dense at the start, where the motion is fastest).
+
+    Parameters
+    ----------
+    x0_bml : float
+        Start position, displacement from rest [BML].
+    act_i2, act_i1i3 : float
+        Held activations Act [-].
+    params : Parameters or None
+        The parameters; ``None``: the defaults.
+    duration : float
+        Length of the run [s].
+    maxwell_force : float
+        Maxwell force at the start F_M [N].
+    n_out : int
+        Output samples [-].
 
     Returns
     -------
@@ -131,9 +168,27 @@ def settle(x0_bml: float, act_i2: float, act_i1i3: float, params=None, *, durati
 
     The default duration is long because the slowest mode, the Maxwell element's
     relaxation coupled to X, has time constants of up to ~16 s (eigenvalues of
-    :func:`linearise`).  ``rtol`` 1e-10: the reported positions (the equilibria
+    :func:`~buccalmass.analysis.equilibria.linearise`).  ``rtol`` 1e-10: the reported positions (the equilibria
     report, summary.json) are then within 1e-10 BML of their rtol-1e-12 limit
     (measured: I1/I3 at maximal activation from rest, -0.0736345339 BML).
+
+    Parameters
+    ----------
+    x0_bml : float
+        Start position, displacement from rest [BML].
+    act_i2, act_i1i3 : float
+        Held activations Act [-].
+    params : Parameters or None
+        The parameters; ``None``: the defaults.
+    duration : float
+        Length of the run [s].
+    rtol : float
+        Relative tolerance of the solver [-].
+
+    Returns
+    -------
+    float
+        The final position, displacement from rest [BML].
     """
     return float(settle_many(x0_bml, act_i2, act_i1i3, params=params, duration=duration, rtol=rtol)[0])
 
@@ -146,6 +201,28 @@ def settle_many(x0_bml, act_i2, act_i1i3, maxwell_force=0.0, params=None, *, dur
     ``params``: one Parameters for every member (default: the defaults) or one per member
     (a sweep's members).  ``on_failure="status"``: a member that fails, or whose start is
     not finite (a failed run's NaN end state), is NaN instead of raising.
+
+    Parameters
+    ----------
+    x0_bml : array_like
+        Start positions, displacement from rest [BML].
+    act_i2, act_i1i3 : array_like
+        Held activations Act [-].
+    maxwell_force : array_like
+        Maxwell force at the start F_M [N].
+    params : Parameters, list of Parameters or None
+        One set for every member, one per member, or ``None`` for the defaults.
+    duration : float
+        Length of the runs [s].
+    rtol : float
+        Relative tolerance of the solver [-].
+    on_failure : str
+        ``"raise"`` or ``"status"`` (NaN for a failed member).
+
+    Returns
+    -------
+    numpy.ndarray
+        Final positions, displacement from rest [BML].
 
     Raises
     ------
@@ -177,6 +254,23 @@ def end_attractors(x_bml, act_i2, act_i1i3, maxwell_force, params=None, *, settl
     ``on_failure="status"`` a run with a non-finite end (a failed run) or a failed
     continuation gives NaN and the label "".
 
+    Parameters
+    ----------
+    x_bml : array_like
+        End positions of the runs, displacement from rest [BML].
+    act_i2, act_i1i3 : array_like
+        End activations Act [-].
+    maxwell_force : array_like
+        End Maxwell forces F_M [N].
+    params : Parameters, list of Parameters or None
+        One set, one per run, or ``None`` for the defaults.
+    settle_s : float
+        How long the end states are continued [s].
+    rtol : float
+        Relative tolerance of the continuation [-].
+    on_failure : str
+        ``"raise"`` or ``"status"``.
+
     Returns
     -------
     (settled [BML], labels) : arrays over the runs
@@ -200,6 +294,20 @@ def basin_boundary(act_i1i3: float, params=None, *, act_i2: float = 0.0) -> floa
     anterior edge of the unstable equilibrium set between the two attracting sets
     (starting inside the narrow unstable set the sphere stays put).  NaN if there
     is no unstable set between two attracting ones.
+
+    Parameters
+    ----------
+    act_i1i3 : float
+        I1/I3 activation Act [-].
+    params : Parameters or None
+        The parameters; ``None``: the defaults.
+    act_i2 : float
+        Held I2 activation Act [-].
+
+    Returns
+    -------
+    float
+        The boundary, displacement from rest [BML]; NaN if there is none.
     """
     p = _values(params)
     eq = find_equilibria(act_i2, act_i1i3, p)

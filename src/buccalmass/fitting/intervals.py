@@ -327,6 +327,22 @@ def numerical_floor(ev: _Evaluator, result: FitResult, z_hat: np.ndarray, J: np.
     negligible (a few % of the stderr at 0.1 mm of noise).
 
     Returns the floor of every fitted quantity in scaled units (offset last, in mm).
+
+    Parameters
+    ----------
+    ev : _Evaluator
+        The problem's evaluator (counts the runs).
+    result : FitResult
+        The fit, widened in place.
+    z_hat : numpy.ndarray
+        The estimate, scaled [-].
+    J : numpy.ndarray
+        The Jacobian at the estimate (scaled parameters, offset last) [mm].
+
+    Returns
+    -------
+    numpy.ndarray
+        The floor of every fitted quantity, scaled [-] (offset last, [mm]).
     """
     from ..solve import SaveAt, Tolerances
 
@@ -364,6 +380,11 @@ def widen_profile_interval(est: ParameterEstimate) -> None:
     Where the solver's jitter makes the profile's RSS rise faster than the curvature of the
     model allows (noise-free data: every profile point sits ~10^3 s^2 up), the crossing says
     nothing and the linearised interval stands; with noisy data the two agree (docs/fitting.md).
+
+    Parameters
+    ----------
+    est : ParameterEstimate
+        The estimate whose ``profile_ci95`` is widened in place [the parameter's SI unit].
     """
     lo, hi = est.profile_ci95
     if lo is not None:

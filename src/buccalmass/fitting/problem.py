@@ -77,6 +77,20 @@ def make_trace(time_s, x_m, name: str = "trace") -> Trace:
 
     Raises :class:`InputError` naming ``name`` and the row for a NaN, a time that does not
     increase, a negative time, or fewer than :data:`MIN_TRACE_POINTS` samples.
+
+    Parameters
+    ----------
+    time_s : array_like of float
+        Sample times, strictly increasing, >= 0 [s].
+    x_m : array_like of float
+        Measured positions [m].
+    name : str
+        Where the trace came from, for messages.
+
+    Returns
+    -------
+    Trace
+        The trace (read-only arrays).
     """
     t = np.asarray(time_s, dtype=float).ravel()
     x = np.asarray(x_m, dtype=float).ravel()
@@ -105,6 +119,16 @@ def read_trace(path: str | Path) -> Trace:
     A ``buccalmass simulate`` CSV is accepted as it is (its ``x_m`` column is used, the other
     columns ignored); lines starting with ``#`` are comments.  Errors name the file, the row
     (1-based, counting data rows) and the column.
+
+    Parameters
+    ----------
+    path : str or Path
+        The CSV file.
+
+    Returns
+    -------
+    Trace
+        The trace, positions in metres [m].
     """
     import pandas as pd
 
@@ -155,6 +179,20 @@ def free_parameter(name: str, low: float | None = None, high: float | None = Non
 
     Raises :class:`InputError` for an unknown name, reversed bounds, bounds outside the allowed
     range, or a missing bound where the allowed range has no end (or an excluded end).
+
+    Parameters
+    ----------
+    name : str
+        The parameter's name (``buccalmass params``).
+    low, high : float or None
+        Its bounds [the parameter's SI unit]; ``None``: the end of its allowed range.
+    where : str
+        Prefix of the messages (the option that gave it).
+
+    Returns
+    -------
+    FreeParameter
+        The parameter with its bounds.
     """
     if name not in SPECS:
         raise InputError(_unknown(name, prefix=where))
@@ -185,6 +223,18 @@ def free_parameter(name: str, low: float | None = None, high: float | None = Non
 def parse_free(text: str) -> FreeParameter:
     """Parse ``NAME`` or ``NAME=LOW:HIGH`` (the CLI's ``--free``).
 
+    Parameters
+    ----------
+    text : str
+        ``NAME`` or ``NAME=LOW:HIGH`` [the parameter's SI unit].
+
+    Returns
+    -------
+    FreeParameter
+        The parameter with its bounds.
+
+    Examples
+    --------
     >>> parse_free("i2_max_force=0.1:0.5")
     FreeParameter(name='i2_max_force', low=0.1, high=0.5)
     """
@@ -222,6 +272,7 @@ class FreeSpace:
 
     @property
     def n_free(self) -> int:
+        """Number of free quantities [-]."""
         return len(self.free)
 
     @property
@@ -231,14 +282,17 @@ class FreeSpace:
 
     @property
     def n_data(self) -> int:
+        """Samples of all traces together [-]."""
         return int(sum(t.time_s.size for t in self.traces))
 
     @property
     def low(self) -> np.ndarray:
+        """Lower bounds of the free quantities [their SI units]."""
         return np.array([f.low for f in self.free])
 
     @property
     def high(self) -> np.ndarray:
+        """Upper bounds of the free quantities [their SI units]."""
         return np.array([f.high for f in self.free])
 
     @property
@@ -247,11 +301,33 @@ class FreeSpace:
         return np.concatenate([t.x_m for t in self.traces])
 
     def physical(self, z) -> np.ndarray:
-        """Scaled values z in [0, 1] → parameter values (SI)."""
+        """Scaled values z in [0, 1] → parameter values (SI).
+
+        Parameters
+        ----------
+        z : array_like
+            Scaled values in [0, 1] [-], the last axis over the free quantities.
+
+        Returns
+        -------
+        numpy.ndarray
+            The quantities' values [their SI units].
+        """
         return self.low + np.asarray(z, dtype=float) * (self.high - self.low)
 
     def scaled(self, theta) -> np.ndarray:
-        """Parameter values (SI) → scaled values."""
+        """Parameter values (SI) → scaled values.
+
+        Parameters
+        ----------
+        theta : array_like
+            Values of the free quantities [their SI units].
+
+        Returns
+        -------
+        numpy.ndarray
+            Their scaled values [-] (0 at the lower bound, 1 at the upper).
+        """
         return (np.asarray(theta, dtype=float) - self.low) / (self.high - self.low)
 
 
@@ -308,18 +384,46 @@ class FitProblem(FreeSpace):
             raise InputError(f"fit: {self.n_data} samples in all for {self.n_fitted} fitted quantities; give more data")
 
     def parameters(self, theta) -> Parameters:
-        """The full parameter set with the free ones at ``theta`` (SI)."""
+        """The full parameter set with the free ones at ``theta`` (SI).
+
+        Parameters
+        ----------
+        theta : array_like
+            Values of the free parameters [their SI units].
+
+        Returns
+        -------
+        Parameters
+            The base set with those values.
+        """
         return self.base.replace(**{n: float(v) for n, v in zip(self.names, theta)})
 
     def start_values(self) -> np.ndarray:
-        """The first start of the search: the base values of the free parameters (SI)."""
+        """The first start of the search: the base values of the free parameters (SI).
+
+        Returns
+        -------
+        numpy.ndarray
+            The base values of the free parameters [their SI units].
+        """
         return np.array([self.base[nm] for nm in self.names])
 
     def members(self, theta) -> tuple[tuple, Parameters]:
         """What the engine runs for one value of the unknowns: (a stimulus per trace, parameters).
 
         Every problem solved by this module's machinery has this method (``buccalmass.inference``
-        builds the stimuli from the unknowns instead)."""
+        builds the stimuli from the unknowns instead).
+
+        Parameters
+        ----------
+        theta : array_like
+            Values of the free parameters [their SI units].
+
+        Returns
+        -------
+        tuple
+            (the stimulus of each trace, the parameter set).
+        """
         return self.stimuli, self.parameters(theta)
 
 

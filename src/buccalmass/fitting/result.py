@@ -72,14 +72,27 @@ class FitResult:
 
     @property
     def theta(self) -> np.ndarray:
+        """The estimates of the free parameters [their SI units]."""
         return np.array([e.estimate for e in self.parameters])
 
     def fitted_parameters(self) -> Parameters:
-        """The base parameter set with the estimates."""
+        """The base parameter set with the estimates.
+
+        Returns
+        -------
+        Parameters
+            The base set with the estimates [SI units].
+        """
         return self.problem.parameters(self.theta)
 
     def to_json(self) -> dict:
-        """The content of ``fit.json`` (numbers SI; ``null`` for undetermined / open)."""
+        """The content of ``fit.json`` (numbers SI; ``null`` for undetermined / open).
+
+        Returns
+        -------
+        dict
+            ``fit.json``'s content.
+        """
 
         def num(v):
             return None if v is None or not math.isfinite(v) else float(v)

@@ -54,7 +54,22 @@ FORM_DIFFERENCE_NOTICE_BML = 0.005
 
 
 def first_difference(time: np.ndarray, a: np.ndarray, b: np.ndarray, limit: float) -> tuple[float, float]:
-    """(largest |a - b|, first time [s] it exceeds ``limit``, NaN if never) along each row."""
+    """(largest |a - b|, first time [s] it exceeds ``limit``, NaN if never) along each row.
+
+    Parameters
+    ----------
+    time : numpy.ndarray
+        Sample times [s].
+    a, b : numpy.ndarray
+        The two time courses, members x times [their unit].
+    limit : float
+        The difference that counts [their unit].
+
+    Returns
+    -------
+    tuple of numpy.ndarray
+        (largest difference [their unit], first time above ``limit`` [s]) per member.
+    """
     diff = np.abs(np.asarray(a) - np.asarray(b))
     largest = np.max(diff, axis=-1)
     above = diff > limit
@@ -68,6 +83,24 @@ def check_members(status, message, time, courses, P, integration_error=None) -> 
     ``courses`` the time courses (name → members x times) or None (summary only),
     ``P`` the parameter records, ``integration_error`` per member [BML] or None.
     Returns the indices of failed members.
+
+    Parameters
+    ----------
+    status, message : numpy.ndarray
+        Per member, updated in place.
+    time : numpy.ndarray
+        Sample times [s].
+    courses : dict or None
+        The time courses (name -> members x times) [SI units], or None (summary only).
+    P : numpy.recarray
+        The members' parameter records [SI units].
+    integration_error : numpy.ndarray or None
+        Estimated integration error per member [BML].
+
+    Returns
+    -------
+    numpy.ndarray
+        Indices of the members that failed.
     """
     for b in np.flatnonzero(status == "ok"):
         reason = _check_one(b, time, courses, P[b], integration_error)

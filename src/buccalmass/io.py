@@ -76,6 +76,18 @@ def check_writable(path: str | Path, *, directory: bool = False) -> Path:
     Nothing is created: missing folders are made only when the output is written
     (:func:`atomic_path`, :func:`atomic_directory`), after every input has been
     checked, so a bad value never leaves an empty output folder behind.
+
+    Parameters
+    ----------
+    path : str or Path
+        The output file or folder.
+    directory : bool
+        ``path`` is a folder.
+
+    Returns
+    -------
+    Path
+        ``path`` as a Path.
     """
     path = Path(path)
     what = "the folder" if directory else "its folder"
@@ -107,6 +119,16 @@ def atomic_path(path: str | Path) -> Iterator[Path]:
     On any exception (and on an interrupt, :class:`buccalmass.signals.Interrupted`)
     the temporary file is removed, folders created for it are removed again, and
     ``path`` is untouched.  The file gets the usual permissions (0666 less the umask).
+
+    Parameters
+    ----------
+    path : str or Path
+        The output file.
+
+    Yields
+    ------
+    Path
+        The temporary path to write to.
     """
     path = Path(path)
     created = _make_parent(path)
@@ -145,6 +167,16 @@ def atomic_directory(path: str | Path) -> Iterator[Path]:
     one of the same name, other files in ``path`` are left alone), with SIGINT and
     SIGTERM held during the moves.  On any exception or interrupt the temporary
     folder is deleted and ``path``, with a previous complete output, is untouched.
+
+    Parameters
+    ----------
+    path : str or Path
+        The output folder.
+
+    Yields
+    ------
+    Path
+        The temporary folder to write into.
 
     Examples
     --------
@@ -223,7 +255,15 @@ def _replace_entry(entry: Path, target: Path, folder: Path) -> None:
 
 def check_out_folder(out: Path, marker: str) -> None:
     """Fail before any work if ``out`` cannot receive the outputs (a new folder, an empty one,
-    or one holding a previous output with ``marker``, e.g. ``fit.json``); writes nothing."""
+    or one holding a previous output with ``marker``, e.g. ``fit.json``); writes nothing.
+
+    Parameters
+    ----------
+    out : Path
+        The output folder.
+    marker : str
+        The file a previous output of the command holds (e.g. ``fit.json``).
+    """
     if out.exists() and not out.is_dir():
         raise InputError(f"--out {out}: exists and is not a folder")
     if out.is_dir() and any(out.iterdir()) and not (out / marker).exists():
@@ -241,7 +281,22 @@ def read_csv_text(path: str | Path, what: str, **options):
     """Read a CSV file as text columns (``pandas.DataFrame`` of ``str``, ``#`` comments skipped,
     column names stripped), with the package's one-line errors for a folder, a missing or empty
     file and a file that is not CSV; ``what`` names the file's kind in them ("stimulus file").
-    ``options`` go to :func:`pandas.read_csv` (e.g. its missing-value rules)."""
+    ``options`` go to :func:`pandas.read_csv` (e.g. its missing-value rules).
+
+    Parameters
+    ----------
+    path : str or Path
+        The CSV file.
+    what : str
+        The file's kind, for messages.
+    **options
+        Further options of :func:`pandas.read_csv`.
+
+    Returns
+    -------
+    pandas.DataFrame
+        The columns, as text.
+    """
     import pandas as pd
 
     path = Path(path)
@@ -263,6 +318,16 @@ def read_csv_text(path: str | Path, what: str, **options):
 def header_is_data(names) -> bool:
     """True if every column name of a CSV reads as a number: its first line is data, not a header.
 
+    Parameters
+    ----------
+    names : sequence
+        The column names pandas read.
+
+    Returns
+    -------
+    bool
+        Whether the first line is data.
+
     Examples
     --------
     >>> header_is_data(["0", "20", "0.1"]), header_is_data(["time_s", "i2_hz"])
@@ -277,7 +342,15 @@ def header_is_data(names) -> bool:
 
 
 def atomic_write_text(path: str | Path, text: str) -> None:
-    """Write ``text`` to ``path`` atomically (UTF-8)."""
+    """Write ``text`` to ``path`` atomically (UTF-8).
+
+    Parameters
+    ----------
+    path : str or Path
+        The output file.
+    text : str
+        Its content.
+    """
     with atomic_path(path) as tmp:
         tmp.write_text(text, encoding="utf-8")
 
@@ -368,7 +441,18 @@ def _csv_text(columns: dict) -> str:
 def arrays_to_columns(arrays: dict) -> dict:
     """The CSV columns of a single run given as :func:`buccalmass.solve.simulate`'s
     ``output="arrays"`` (member first, one member): ``time_s`` and the schema's time courses in
-    its order (no xarray, no pandas)."""
+    its order (no xarray, no pandas).
+
+    Parameters
+    ----------
+    arrays : dict
+        The run's arrays (member first, one member) [SI units].
+
+    Returns
+    -------
+    dict
+        ``{column: array}``, ``time_s`` first [s, SI units].
+    """
     columns = {"time_s": arrays["time"]}
     n_t = len(arrays["time"])
     for name in _csv_columns()[1:]:
@@ -383,7 +467,18 @@ def arrays_to_columns(arrays: dict) -> dict:
 def run_to_frame(ds):
     """A single run (:func:`buccalmass.solve.simulate` output) as a DataFrame, time as
     ``time_s``: the time courses of the schema (:mod:`buccalmass.schema`) in its order,
-    then any other variable over ``time``; the column names carry the units."""
+    then any other variable over ``time``; the column names carry the units.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        A single run.
+
+    Returns
+    -------
+    pandas.DataFrame
+        The columns, ``time_s`` first [s, SI units].
+    """
     import pandas as pd
 
     columns = {"time_s": ds["time"].values}
@@ -404,6 +499,15 @@ def write_run(ds, path: str | Path, provenance: dict | None = None) -> None:
     output="arrays")``: a CSV is then written without importing xarray or pandas).
     ``provenance`` (:func:`buccalmass.provenance.provenance`) goes into the NetCDF
     attributes, or beside a CSV as ``<file>.provenance.json``; both files or neither.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset or dict
+        The run (or, for CSV, its arrays).
+    path : str or Path
+        Output file, ``.csv`` or ``.nc``.
+    provenance : dict or None
+        The provenance record; ``None``: none written.
     """
     path = Path(path)
     suffix = path.suffix.lower()

@@ -50,7 +50,13 @@ _COMMAND_LINE: list[str] | None = None
 
 
 def set_command_line(argv: Sequence[str] | None) -> None:
-    """Record the arguments the command line was called with (without the program name)."""
+    """Record the arguments the command line was called with (without the program name).
+
+    Parameters
+    ----------
+    argv : sequence of str or None
+        The arguments; ``None`` forgets them.
+    """
     global _COMMAND_LINE
     _COMMAND_LINE = None if argv is None else [str(a) for a in argv]
 
@@ -58,14 +64,36 @@ def set_command_line(argv: Sequence[str] | None) -> None:
 def command_line(argv: Sequence[str] | None = None) -> str:
     """The command, shell-quoted: ``buccalmass ARGS...`` from ``argv`` or the command line
     :func:`buccalmass.cli.main` recorded; otherwise (called from Python) the process's own,
-    ``python SCRIPT ARGS...``."""
+    ``python SCRIPT ARGS...``.
+
+    Parameters
+    ----------
+    argv : sequence of str or None
+        The arguments; ``None``: the recorded ones, or the process's.
+
+    Returns
+    -------
+    str
+        The command, shell-quoted.
+    """
     if argv is None and _COMMAND_LINE is None:
         return shlex.join([Path(sys.executable).name, *sys.argv])
     return shlex.join(["buccalmass", *[str(a) for a in (argv if argv is not None else _COMMAND_LINE)]])
 
 
 def changed_parameters(params) -> dict[str, dict[str, Any]]:
-    """``{name: {"value", "default", "unit"}}`` for each parameter that differs from the defaults [SI]."""
+    """``{name: {"value", "default", "unit"}}`` for each parameter that differs from the defaults [SI].
+
+    Parameters
+    ----------
+    params : Parameters or None
+        The parameter set [SI units]; ``None``: none changed.
+
+    Returns
+    -------
+    dict
+        ``{name: {value, default, unit}}``.
+    """
     from .params import SPECS, Parameters
 
     if params is None:
@@ -112,6 +140,16 @@ def provenance_attrs(record: dict[str, Any]) -> dict[str, str | float]:
     ``buccalmass_version``, ``command``, ``parameters`` ("default"/"modified"),
     ``parameters_changed`` (the JSON of the changed set) and one
     ``parameter_<name>`` [SI, unit in the JSON] per changed parameter.
+
+    Parameters
+    ----------
+    record : dict
+        The record (:func:`provenance`).
+
+    Returns
+    -------
+    dict
+        ``{attribute: str or float}``.
     """
     attrs: dict[str, str | float] = {
         "buccalmass_version": record["version"],
@@ -125,7 +163,18 @@ def provenance_attrs(record: dict[str, Any]) -> dict[str, str | float]:
 
 
 def provenance_markdown(record: dict[str, Any]) -> str:
-    """A ``## Provenance`` section for a markdown report."""
+    """A ``## Provenance`` section for a markdown report.
+
+    Parameters
+    ----------
+    record : dict
+        The record (:func:`provenance`).
+
+    Returns
+    -------
+    str
+        The section, Markdown.
+    """
     lines = [
         "## Provenance",
         "",

@@ -45,6 +45,18 @@ def stated_band(text: str, count: bool = False) -> tuple[float | None, float | N
       "≤ v": at most v + half a unit of its last digit; a count (``count``): exactly v.
 
     None if ``text`` is not one of these (a qualitative claim: its row states its band).
+
+    Parameters
+    ----------
+    text : str
+        The value as printed in the paper.
+    count : bool
+        The value is a count (exact).
+
+    Returns
+    -------
+    tuple or None
+        (low, high) [the value's unit; None for an open side], or None for a qualitative claim.
     """
     m = _MEAN_SD.match(text)
     if m:
@@ -99,16 +111,19 @@ class Check:
 
     @property
     def paper_band(self) -> tuple[float | None, float | None] | None:
+        """The range the paper's printed value stands for (:func:`stated_band`), or the row's own."""
         if self.paper_low is not None or self.paper_high is not None:
             return self.paper_low, self.paper_high
         return stated_band(self.paper, self.count)
 
     @property
     def our_band(self) -> tuple[float | None, float | None] | None:
+        """The range this row accepts (our tolerance), or None."""
         return (self.low, self.high) if self.low is not None or self.high is not None else None
 
     @property
     def grade(self) -> str:
+        """"met", "met within our tolerance" or "not met" (:data:`GRADES`), or an uncounted kind ("input", "shown")."""
         if self.calibrated:
             return INPUT
         if self.expected is not None:
@@ -136,7 +151,13 @@ class Check:
         return "–".join(one(v) for v in self.model) if isinstance(self.model, tuple) else one(self.model)
 
     def as_dict(self) -> dict:
-        """The row for summary.json: every field, both bands and the grade."""
+        """The row for summary.json: every field, both bands and the grade.
+
+        Returns
+        -------
+        dict
+            The row's fields (SI or the unit in its quantity).
+        """
         band = self.paper_band
         return {"quantity": self.quantity, "paper": self.paper,
                 "model": list(self.model) if isinstance(self.model, tuple) else self.model,
@@ -145,6 +166,13 @@ class Check:
                 "tolerance_reason": self.tolerance_reason, "note": self.note, "grade": self.grade}
 
     def row(self) -> str:
+        """The row of the report's table.
+
+        Returns
+        -------
+        str
+            The row of the report's Markdown table.
+        """
         band = self.expected if self.expected is not None else _band_text(self.paper_band)
         ours = _band_text(self.our_band)
         if ours and self.tolerance_reason:
@@ -500,7 +528,18 @@ def _movies(params: Parameters, results: dict, figures: dict, checks: list, note
 
 def grade_counts(checks: list[Check]) -> dict:
     """How many rows have each grade (``met``, ``met_within_tolerance``, ``not_met``) and how many
-    are uncounted (``inputs``, ``shown``)."""
+    are uncounted (``inputs``, ``shown``).
+
+    Parameters
+    ----------
+    checks : list of Check
+        The report's rows.
+
+    Returns
+    -------
+    dict
+        ``{grade or uncounted kind: count}``.
+    """
     grades = [c.grade for c in checks]
     return {"met": grades.count(MET), "met_within_tolerance": grades.count(MET_TOLERANCE), "not_met": grades.count(NOT_MET),
             "inputs": grades.count(INPUT), "shown": grades.count(SHOWN)}
@@ -508,7 +547,18 @@ def grade_counts(checks: list[Check]) -> dict:
 
 def headline(checks: list[Check]) -> str:
     """The report's count: claims met at the paper's own precision, met within a tolerance we
-    set, not met; inputs (calibrated) and rows shown without a paper value are not counted."""
+    set, not met; inputs (calibrated) and rows shown without a paper value are not counted.
+
+    Parameters
+    ----------
+    checks : list of Check
+        The report's rows.
+
+    Returns
+    -------
+    str
+        The sentence.
+    """
     c = grade_counts(checks)
     total = c["met"] + c["met_within_tolerance"] + c["not_met"]
     text = (f"**{c['met']} met, {c['met_within_tolerance']} met within our tolerance, {c['not_met']} not met, "
@@ -519,7 +569,26 @@ def headline(checks: list[Check]) -> str:
 
 
 def build_report(params: Parameters, results: dict, checks: list[Check], notes: list[str], provenance: dict | None = None) -> str:
-    """The markdown report."""
+    """The markdown report.
+
+    Parameters
+    ----------
+    params : Parameters
+        The parameters the reproduction ran with [SI units].
+    results : dict
+        The reproduction's numbers (summary.json).
+    checks : list of Check
+        The counted and shown rows.
+    notes : list of str
+        Notes for the end of the report.
+    provenance : dict or None
+        The provenance record.
+
+    Returns
+    -------
+    str
+        ``report.md``.
+    """
     lines = [
         "# buccalmass: reproduction of Sutton et al. (2004)",
         "",

@@ -111,6 +111,18 @@ def i1i3_active_axial_force(run: xr.Dataset, params: Parameters | None = None) -
     (eq 9): the run's ``f_i1i3_active_n``, which the solve layer computes with the one
     integrand :func:`buccalmass.forces.i1i3_active_axial_force` (also the compiled
     solver's quadrature).  ``params`` is accepted for compatibility and not used.
+
+    Parameters
+    ----------
+    run : xarray.Dataset
+        A run of :func:`buccalmass.solve.simulate`.
+    params : Parameters or None
+        Not used.
+
+    Returns
+    -------
+    numpy.ndarray
+        The force at each sample [N], positive anterior.
     """
     return np.asarray(run["f_i1i3_active_n"].values, dtype=float)
 
@@ -120,6 +132,18 @@ def i1i3_active_impulse(run: xr.Dataset, params: Parameters | None = None) -> tu
 
     :func:`buccalmass.summary.active_summary` on the run's samples (trapezoidal rule;
     module docstring): the quadrature the report uses.
+
+    Parameters
+    ----------
+    run : xarray.Dataset
+        A run of :func:`buccalmass.solve.simulate`.
+    params : Parameters or None
+        Not used.
+
+    Returns
+    -------
+    tuple of float
+        (impulse [N s], time I1/I3 is active [s]).
     """
     t = run["time"].values
     if t.size < 2:
@@ -129,14 +153,42 @@ def i1i3_active_impulse(run: xr.Dataset, params: Parameters | None = None) -> tu
 
 
 def i1i3_force_verdict(impulse_ns: float, active_time_s: float) -> str:
-    """"protracts", "retracts" or "neither" from :func:`i1i3_active_impulse` (module docstring)."""
+    """"protracts", "retracts" or "neither" from :func:`i1i3_active_impulse` (module docstring).
+
+    Parameters
+    ----------
+    impulse_ns : float
+        I1/I3's active impulse [N s].
+    active_time_s : float
+        Time I1/I3 is active [s].
+
+    Returns
+    -------
+    str
+        ``"protracts"``, ``"retracts"`` or ``"neither"``.
+    """
     if not (active_time_s > 0.0) or not math.isfinite(impulse_ns) or abs(impulse_ns) < ACTIVE_IMPULSE_TOLERANCE_NS:
         return "neither"
     return "protracts" if impulse_ns > 0.0 else "retracts"
 
 
 def i1i3_attractor(run: xr.Dataset, params: Parameters | None = None, *, settle_s: float = 200.0) -> dict:
-    """The stable equilibrium the run ends in (module docstring); :func:`i1i3_attractors` of one run."""
+    """The stable equilibrium the run ends in (module docstring); :func:`i1i3_attractors` of one run.
+
+    Parameters
+    ----------
+    run : xarray.Dataset
+        A run of :func:`buccalmass.solve.simulate`.
+    params : Parameters or None
+        The run's parameters; ``None``: the defaults.
+    settle_s : float
+        How long the final state is continued [s].
+
+    Returns
+    -------
+    dict
+        The run's entry of :func:`i1i3_attractors`.
+    """
     return i1i3_attractors([run], params, settle_s=settle_s)[0]
 
 
@@ -146,6 +198,15 @@ def i1i3_attractors(runs: Sequence[xr.Dataset], params: Parameters | None = None
     Every run's final state (position and Maxwell force) is continued at its final
     activations for ``settle_s`` [s], all runs in one compiled batch
     (:func:`~buccalmass.analysis.settling.settle_many`).
+
+    Parameters
+    ----------
+    runs : sequence of xarray.Dataset
+        Runs of :func:`buccalmass.solve.simulate`.
+    params : Parameters or None
+        Their parameters; ``None``: the defaults.
+    settle_s : float
+        How long the final states are continued [s].
 
     Returns
     -------
@@ -278,7 +339,24 @@ def run_behaviours(
     form: str = "quasi-static",
     **conversion,
 ) -> list[xr.Dataset]:
-    """Recording → stimulus → simulation for many behaviours, in one batch (:func:`run_behaviour`)."""
+    """Recording → stimulus → simulation for many behaviours, in one batch (:func:`run_behaviour`).
+
+    Parameters
+    ----------
+    behaviours : sequence of SyntheticBehaviour
+        Recordings with their ground truth.
+    params : Parameters or None
+        Model parameters; ``None``: the defaults.
+    form : str
+        ``"quasi-static"`` or ``"full"``.
+    **conversion
+        Passed to :func:`~buccalmass.recordings.recording_to_stimulus`.
+
+    Returns
+    -------
+    list of xarray.Dataset
+        One run per behaviour (as :func:`run_behaviour`).
+    """
     converted = [recording_to_stimulus(b.recording, EMG_CHANNEL, ENG_CHANNEL, **conversion) for b in behaviours]
     runs = _simulate_members([c[0] for c in converted], params, form, [b.recording.duration_s for b in behaviours])
     return [_annotate(run, b, stimulus, diag) for run, b, (stimulus, diag) in zip(runs, behaviours, converted)]
@@ -347,7 +425,18 @@ def _annotate(run: xr.Dataset, behaviour: SyntheticBehaviour, stimulus, diag) ->
 
 
 def stimulus_onsets(run: xr.Dataset) -> tuple[float, float, float]:
-    """(I2 onset, I2 offset, large-unit onset) of the stimulus [s] (module docstring)."""
+    """(I2 onset, I2 offset, large-unit onset) of the stimulus [s] (module docstring).
+
+    Parameters
+    ----------
+    run : xarray.Dataset
+        A run of :func:`run_behaviour` (its stimulus).
+
+    Returns
+    -------
+    tuple of float
+        (I2 onset, I2 offset, large-unit onset) [s]; NaN where there is none.
+    """
     t = run["stimulus_time"].values
     i2 = run["stimulus_i2_hz"].values
     i1i3 = run["stimulus_i1i3_hz"].values
@@ -375,6 +464,22 @@ def behaviour_metrics(run: xr.Dataset, transition_bml: float | None = None, para
     ``i1i3_active_impulse_ns`` [N s], ``i1i3_active_time_s`` [s], ``i1i3_force``
     ("protracts" / "retracts" / "neither"), ``attractor``, ``settled_bml`` [BML]
     (``attractor``: the run's :func:`i1i3_attractors` entry, computed if not given).
+
+    Parameters
+    ----------
+    run : xarray.Dataset
+        A run of :func:`run_behaviour`.
+    transition_bml : float or None
+        I1/I3's transition [BML]; ``None``: :func:`i1i3_transition_bml`.
+    params : Parameters or None
+        The run's parameters; ``None``: the defaults.
+    attractor : dict or None
+        The run's :func:`i1i3_attractors` entry; ``None``: computed.
+
+    Returns
+    -------
+    dict
+        The numbers above.
     """
     i2_on, i2_off, large_on = stimulus_onsets(run)
     t = run["time"].values
@@ -414,7 +519,18 @@ def behaviour_metrics(run: xr.Dataset, transition_bml: float | None = None, para
 def i1i3_transition_bml(params: Parameters | None = None) -> float:
     """Displacement where I1/I3's mechanical advantage turns positive (Fig 4e "Trans.") [BML]:
     X/Y changes sign where the sphere's centre crosses the ring plane, X = 0
-    (:func:`buccalmass.analysis.protocols.transition_bml`)."""
+    (:func:`buccalmass.analysis.protocols.transition_bml`).
+
+    Parameters
+    ----------
+    params : Parameters or None
+        The parameters; ``None``: the defaults.
+
+    Returns
+    -------
+    float
+        The transition, displacement from rest [BML].
+    """
     from .protocols import transition_bml
 
     return float(transition_bml(params or Parameters.default()))

@@ -117,7 +117,18 @@ def _values(params) -> np.record:
 
 
 def maximal_activations(params: Parameters | None = None) -> tuple[float, float]:
-    """(Act_I2, Act_I1I3) after 8 s at 20 Hz from rest [-], the paper's "maximal"."""
+    """(Act_I2, Act_I1I3) after 8 s at 20 Hz from rest [-], the paper's "maximal".
+
+    Parameters
+    ----------
+    params : Parameters or None
+        The parameters; ``None``: the defaults.
+
+    Returns
+    -------
+    tuple of float
+        (Act_I2, Act_I1I3) [-].
+    """
     p = _values(params)
     f, t = MAXIMAL_STIMULATION
     return activation_after(f, t, p, "i2"), activation_after(f, t, p, "i1i3")
@@ -146,6 +157,9 @@ def branch_forces(x_m, act_i2: float, act_i1i3: float, params=None) -> tuple[np.
         Sphere positions X [m].
     act_i2, act_i1i3 : float
         Constant activations Act [-].
+
+    params : Parameters, record or None
+        The parameters; ``None``: the defaults.
 
     Returns
     -------
@@ -255,6 +269,19 @@ def linearise(x_m: float, act_i2: float, act_i1i3: float, branch: str, params=No
     act_i2, act_i1i3 : float
         Activations [-].
     branch : {"protraction", "retraction"}
+
+        The hinge branch the sphere moves on.
+    params : Parameters, record or None
+        The parameters; ``None``: the defaults.
+    side : str
+        ``"posterior"`` or ``"anterior"``: the edge of the equilibrium set this is.
+    outward : float or None
+        Side of the one-sided X derivative (+1 anterior, -1 posterior); ``None``: central.
+
+    Returns
+    -------
+    EdgeLinearisation
+        Eigenvalues of both forms, the force slope [N/m], and whether the edge attracts.
     """
     p = _values(params)
     if branch not in ("protraction", "retraction"):

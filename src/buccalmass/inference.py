@@ -99,7 +99,20 @@ class BurstPattern:
     kind = "bursts"
 
     def features(self, end_s: float, bounds: dict) -> tuple[Feature, ...]:
-        """The unknowns with their default bounds for a trace ending at ``end_s`` [s], overridden by ``bounds``."""
+        """The unknowns with their default bounds for a trace ending at ``end_s`` [s], overridden by ``bounds``.
+
+        Parameters
+        ----------
+        end_s : float
+            End of the longest trace [s].
+        bounds : dict
+            ``{feature: (low, high)}`` given with ``--bound`` [s or Hz]; an end ``None`` keeps the default.
+
+        Returns
+        -------
+        tuple of Feature
+            The unknowns, in order.
+        """
         out = []
         for muscle, n in (("i2", self.n_i2), ("i1i3", self.n_i1i3)):
             for k in range(1, n + 1):
@@ -117,7 +130,20 @@ class BurstPattern:
 
     def start(self, features: tuple[Feature, ...], end_s: float) -> np.ndarray:
         """A plausible first start: I2 from 10 % of the trace for a third of it at 20 Hz, I1/I3
-        from half-way to the end at 20 Hz, later bursts after short gaps (then clipped to the bounds)."""
+        from half-way to the end at 20 Hz, later bursts after short gaps (then clipped to the bounds).
+
+        Parameters
+        ----------
+        features : tuple of Feature
+            The unknowns (their bounds).
+        end_s : float
+            End of the longest trace [s].
+
+        Returns
+        -------
+        numpy.ndarray
+            The start, one value per feature [s or Hz].
+        """
         guess = {}
         for f in features:
             if f.name.endswith("frequency_hz"):
@@ -133,7 +159,18 @@ class BurstPattern:
         return np.array([min(max(guess[f.name], f.low), f.high) for f in features])
 
     def bursts(self, values: dict) -> dict[str, list[tuple[float, float, float]]]:
-        """Per muscle the bursts (frequency [Hz], onset [s], offset [s]) of the feature values."""
+        """Per muscle the bursts (frequency [Hz], onset [s], offset [s]) of the feature values.
+
+        Parameters
+        ----------
+        values : dict
+            Feature name -> value [s or Hz].
+
+        Returns
+        -------
+        dict
+            ``{muscle: [(frequency [Hz], onset [s], offset [s]), ...]}``.
+        """
         out = {}
         i2_onset = values.get("i2_onset_s", 0.0)
         for muscle, n in (("i2", self.n_i2), ("i1i3", self.n_i1i3)):
@@ -150,7 +187,20 @@ class BurstPattern:
 
     def stimulus(self, values: dict, end_s: float) -> Stimulus:
         """The square-pulse stimulus of the feature values, lasting at least to ``end_s`` [s]
-        (a burst starting before 0 is cut at 0; one entirely before 0 is dropped)."""
+        (a burst starting before 0 is cut at 0; one entirely before 0 is dropped).
+
+        Parameters
+        ----------
+        values : dict
+            Feature name -> value [s or Hz].
+        end_s : float
+            The stimulus lasts at least to here [s].
+
+        Returns
+        -------
+        Stimulus
+            The square pulses.
+        """
         pulses = {}
         last = end_s
         for muscle, bursts in self.bursts(values).items():
@@ -179,19 +229,72 @@ class PiecewisePattern:
     kind = "piecewise"
 
     def edges(self, end_s: float) -> np.ndarray:
-        """Interval edges from 0 to ``end_s`` [s] (the last interval may be shorter)."""
+        """Interval edges from 0 to ``end_s`` [s] (the last interval may be shorter).
+
+        Parameters
+        ----------
+        end_s : float
+            End of the longest trace [s].
+
+        Returns
+        -------
+        numpy.ndarray
+            The edges [s].
+        """
         n = max(1, int(math.ceil(end_s / self.interval_s - 1e-9)))
         return np.minimum(np.arange(n + 1) * self.interval_s, end_s)
 
     def features(self, end_s: float, bounds: dict) -> tuple[Feature, ...]:
+        """A frequency per interval and muscle, 0 to 30 Hz, overridden by ``bounds``.
+
+        Parameters
+        ----------
+        end_s : float
+            End of the longest trace [s].
+        bounds : dict
+            ``{feature: (low, high)}`` given with ``--bound`` [s or Hz]; an end ``None`` keeps the default.
+
+        Returns
+        -------
+        tuple of Feature
+            The unknowns, in order.
+        """
         n = self.edges(end_s).size - 1
         out = [Feature(f"{m}_f{j}_hz", 0.0, MAX_FREQUENCY_HZ, "Hz") for m in MUSCLES for j in range(n)]
         return tuple(_bounded(f, bounds) for f in out)
 
     def start(self, features, end_s: float) -> np.ndarray:
+        """The first start: every interval at 10 Hz (within its bounds).
+
+        Parameters
+        ----------
+        features : tuple of Feature
+            The unknowns (their bounds).
+        end_s : float
+            End of the longest trace [s].
+
+        Returns
+        -------
+        numpy.ndarray
+            The start, one value per feature [Hz].
+        """
         return np.array([min(max(10.0, f.low), f.high) for f in features])
 
     def stimulus(self, values: dict, end_s: float) -> Stimulus:
+        """The piecewise-constant stimulus of the feature values, lasting to ``end_s`` [s].
+
+        Parameters
+        ----------
+        values : dict
+            Feature name -> value [Hz].
+        end_s : float
+            End of the stimulus [s].
+
+        Returns
+        -------
+        Stimulus
+            The piecewise-constant stimulus.
+        """
         edges = self.edges(end_s)
         n = edges.size - 1
         i2 = [values[f"i2_f{j}_hz"] for j in range(n)] + [0.0]
@@ -213,7 +316,18 @@ def _bounded(f: Feature, bounds: dict) -> Feature:
 
 
 def parse_bound(text: str) -> tuple[str, tuple[float | None, float | None]]:
-    """``NAME=LOW:HIGH`` (the CLI's ``--bound``; either end may be empty) → (name, (low, high))."""
+    """``NAME=LOW:HIGH`` (the CLI's ``--bound``; either end may be empty) → (name, (low, high)).
+
+    Parameters
+    ----------
+    text : str
+        ``NAME=LOW:HIGH`` [s or Hz].
+
+    Returns
+    -------
+    tuple
+        (name, (low, high)); an empty end is ``None``.
+    """
     name, sep, rest = text.partition("=")
     low_text, colon, high_text = rest.partition(":")
     if not sep or not colon or not name.strip():
@@ -285,23 +399,75 @@ class InferProblem(FreeSpace):
                              f"(a longer or denser trace) or fewer bursts/intervals")
 
     def parameters(self, theta) -> Parameters:
-        """The model parameters at ``theta`` (the free ones follow the features)."""
+        """The model parameters at ``theta`` (the free ones follow the features).
+
+        Parameters
+        ----------
+        theta : array_like
+            Values of the unknowns (features, then free model parameters) [SI units].
+
+        Returns
+        -------
+        Parameters
+            The base set with the free model parameters at their values.
+        """
         k = len(self.features)
         return self.base.replace(**{f.name: float(v) for f, v in zip(self.model_free, np.asarray(theta)[k:])})
 
     def values(self, theta) -> dict:
-        """Feature name → value [s or Hz] at ``theta``."""
+        """Feature name → value [s or Hz] at ``theta``.
+
+        Parameters
+        ----------
+        theta : array_like
+            Values of the unknowns [SI units].
+
+        Returns
+        -------
+        dict
+            Feature name -> value [s or Hz].
+        """
         return {f.name: float(v) for f, v in zip(self.features, theta)}
 
     def stimulus(self, theta) -> Stimulus:
-        """The pattern's stimulus at ``theta``, lasting at least to the longest trace's end."""
+        """The pattern's stimulus at ``theta``, lasting at least to the longest trace's end.
+
+        Parameters
+        ----------
+        theta : array_like
+            Values of the unknowns [SI units].
+
+        Returns
+        -------
+        Stimulus
+            The pattern's stimulus.
+        """
         return self.pattern.stimulus(self.values(theta), self.end_s)
 
     def start_values(self) -> np.ndarray:
+        """The first start of the search: the pattern's plausible start, then the free parameters' base values.
+
+        Returns
+        -------
+        numpy.ndarray
+            The start [SI units].
+        """
         start = self.pattern.start(self.features, self.end_s)
         return np.concatenate([start, [self.base[f.name] for f in self.model_free]])
 
     def members(self, theta):
+        """What the engine runs for one value of the unknowns: (a stimulus per trace, parameters).
+
+        Parameters
+        ----------
+        theta : array_like
+            Values of the unknowns [SI units].
+
+        Returns
+        -------
+        tuple
+            (the stimulus of each trace, the parameter set).
+        """
         stim = self.stimulus(theta)
         return tuple(stim for _ in self.traces), self.parameters(theta)
 
@@ -360,6 +526,13 @@ class InferResult:
         return self.problem.stimulus(self.theta)
 
     def to_json(self) -> dict:
+        """The content of ``infer.json`` (numbers SI; ``null`` for undetermined / open).
+
+        Returns
+        -------
+        dict
+            ``infer.json``'s content.
+        """
         out = {
             "pattern": self.problem.pattern.kind,
             "status": self.status,
@@ -390,6 +563,18 @@ class InferResult:
         return out
 
     def features_of(self, frees) -> dict:
+        """The entries of ``features`` for the given free quantities.
+
+        Parameters
+        ----------
+        frees : sequence
+            Free quantities (each with ``name``).
+
+        Returns
+        -------
+        dict
+            ``{name: entry}`` (an empty entry for one not reported).
+        """
         return {f.name: self.features.get(f.name, {}) for f in frees}
 
 

@@ -16,6 +16,18 @@ def fig6_checks(summary: dict, check_cls) -> list:
     :data:`PEAK_ACCEPTED_BML`, the counts a majority of each kind (the paper's own
     counts, 7 of 9 and 5 of 6, are majorities; the rows accept at least 5 of 9 and 4
     of 6).
+
+    Parameters
+    ----------
+    summary : dict
+        :func:`~buccalmass.analysis.behaviours.behaviour_set_summary`'s result.
+    check_cls : type
+        The row class (:class:`buccalmass.reproduce.Check`).
+
+    Returns
+    -------
+    list
+        The rows.
     """
     c, p, tm = summary["counts"], summary["peaks"], summary["timing"]
     rows = []
@@ -53,7 +65,18 @@ def fig6_checks(summary: dict, check_cls) -> list:
 
 def report_lines(summary: dict) -> list[str]:
     """Markdown for the report's Fig 6 section: a statement that the data are synthetic and a
-    per-behaviour table (the counted rows are :func:`fig6_checks`)."""
+    per-behaviour table (the counted rows are :func:`fig6_checks`).
+
+    Parameters
+    ----------
+    summary : dict
+        :func:`~buccalmass.analysis.behaviours.behaviour_set_summary`'s result.
+
+    Returns
+    -------
+    list of str
+        Markdown lines.
+    """
     c = summary["counts"]
     lines = [
         f"> {summary['note']}",

@@ -70,6 +70,15 @@ def i2_drive_sensitivity(seed: int = 0, params: Parameters | None = None, levels
     other kind at its default), converted, and simulated with the batch engine; the
     counts use the paper's criterion (:func:`i1i3_force_verdict`).
 
+    Parameters
+    ----------
+    seed : int
+        Seed of the synthetic set.
+    params : Parameters or None
+        Model parameters; ``None``: the defaults.
+    levels_hz : sequence of float
+        The I2 drive levels [Hz].
+
     Returns
     -------
     dict
@@ -116,6 +125,15 @@ def swallow_duration_sensitivity(seed: int = 0, params: Parameters | None = None
     4.0 mm/s).  A factor f stands for a mean speed 1/f of that (``swallow_mean_over_peak_speed``
     / f); the rate, the ENG and the bites are unchanged.
 
+    Parameters
+    ----------
+    seed : int
+        Seed of the synthetic set.
+    params : Parameters or None
+        Model parameters; ``None``: the defaults.
+    factors : sequence of float
+        Factors on the swallows' I2 burst duration [-].
+
     Returns
     -------
     list of dict
@@ -140,7 +158,18 @@ def swallow_duration_sensitivity(seed: int = 0, params: Parameters | None = None
 
 
 def duration_sensitivity_lines(rows: list[dict]) -> list[str]:
-    """Markdown table of :func:`swallow_duration_sensitivity`."""
+    """Markdown table of :func:`swallow_duration_sensitivity`.
+
+    Parameters
+    ----------
+    rows : list of dict
+        :func:`swallow_duration_sensitivity`'s result.
+
+    Returns
+    -------
+    list of str
+        Markdown lines.
+    """
     mean, sd = IN_VIVO_PEAK_BML["swallow"]
     count, of = PAPER_COUNTS["swallows_i1i3_retracts"]
     lines = [
@@ -168,7 +197,18 @@ def duration_sensitivity_lines(rows: list[dict]) -> list[str]:
 
 
 def sensitivity_lines(table: dict) -> list[str]:
-    """Markdown tables of :func:`i2_drive_sensitivity`, with where the paper's counts fall."""
+    """Markdown tables of :func:`i2_drive_sensitivity`, with where the paper's counts fall.
+
+    Parameters
+    ----------
+    table : dict
+        :func:`i2_drive_sensitivity`'s result.
+
+    Returns
+    -------
+    list of str
+        Markdown lines.
+    """
     paper = {"bite": ("protracts", PAPER_COUNTS["bites_i1i3_protracts"], IN_VIVO_PEAK_BML["bite"]),
              "swallow": ("retracts", PAPER_COUNTS["swallows_i1i3_retracts"], IN_VIVO_PEAK_BML["swallow"])}
     lines = []

@@ -87,7 +87,41 @@ def simulate(
     load: Optional[str] = typer.Option(None, "--load", help="External load with --controller: ramp, seaweed, seaweed-breakable, seaweed-latching or a TOML file."),
     max_memory: str = typer.Option("1GB", "--max-memory", help="Refuse a run whose output would need more memory than this (e.g. 4GB)."),
 ) -> None:
-    """Simulate the model from stimulation frequencies, a recording, or a closed-loop controller."""
+    """Simulate the model from stimulation frequencies, a recording, or a closed-loop controller.
+    \f
+    Parameters
+    ----------
+    out : Path
+        ``--out``: Output file: .csv (full precision) or .nc (NetCDF).
+    stimulus : Path or None
+        ``--stimulus``: CSV with columns time_s,i2_hz,i1i3_hz; each row holds until the next.
+    pulses : str or None
+        ``--pulses``: Inline square pulses, e.g. 'i2=20@0-5;i1i3=20@3-8.5' (MUSCLE=HZ@START-END s).
+    recording : Path or None
+        ``--recording``: EMG/ENG recording (CSV or a Neo format).
+    emg : str or None
+        ``--emg``: I2 EMG channel of --recording (name or index).
+    eng : str or None
+        ``--eng``: BN2 ENG channel of --recording (name or index).
+    duration : float or None
+        ``--duration``: Length of the run [s]; default the stimulus's.
+    set_values : list of str or None
+        ``--set``: Change a parameter: NAME=VALUE (SI units).
+    params_file : Path or None
+        ``--params``: JSON/TOML file of parameter overrides.
+    quasi_static : bool
+        ``--quasi-static``: Massless form, integrated by the compiled engine (fast; default: the full inertial form).
+    output_interval : float
+        ``--dt``: Output sample spacing [s].
+    rtol : float
+        ``--rtol``: Relative tolerance of the integration [-], 1e-12 to 1e-2.
+    controller : str or None
+        ``--controller``: Closed loop: a built-in controller (reduced-bite, reduced-swallow, boolean-bite, boolean-swallow, boolean-reject) or a TOML file; quasi-static form; needs --duration.
+    load : str or None
+        ``--load``: External load with --controller: ramp, seaweed, seaweed-breakable, seaweed-latching or a TOML file.
+    max_memory : str
+        ``--max-memory``: Refuse a run whose output would need more memory than this (e.g. 4GB).
+    """
     _call("simulate", **locals())
 
 
@@ -96,7 +130,15 @@ def params(
     as_json: bool = typer.Option(False, "--json", help="Print {name: {value, unit, source}} as JSON."),
     printed: bool = typer.Option(False, "--printed", help="Table 1 exactly as printed (misprints included)."),
 ) -> None:
-    """Print every parameter with its value, unit and source (the names --set takes)."""
+    """Print every parameter with its value, unit and source (the names --set takes).
+    \f
+    Parameters
+    ----------
+    as_json : bool
+        ``--json``.
+    printed : bool
+        ``--printed``.
+    """
     _call("params", **locals())
 
 
@@ -106,7 +148,17 @@ def reproduce(
     set_values: Optional[List[str]] = typer.Option(None, "--set", help="Change a parameter: NAME=VALUE (SI units)."),
     params_file: Optional[Path] = typer.Option(None, "--params", help="JSON/TOML file of parameter overrides."),
 ) -> None:
-    """Reproduce the paper's analyses (Figs 4-7): figures, report.md, summary.json."""
+    """Reproduce the paper's analyses (Figs 4-7): figures, report.md, summary.json.
+    \f
+    Parameters
+    ----------
+    out : Path
+        ``--out``: Folder for figures, report.md, summary.json.
+    set_values : list of str or None
+        ``--set``: Change a parameter: NAME=VALUE (SI units).
+    params_file : Path or None
+        ``--params``: JSON/TOML file of parameter overrides.
+    """
     _call("reproduce", **locals())
 
 
@@ -118,7 +170,19 @@ def validate(
     set_values: Optional[List[str]] = typer.Option(None, "--set", help="Change a parameter: NAME=VALUE (SI units)."),
     params_file: Optional[Path] = typer.Option(None, "--params", help="JSON/TOML file of parameter overrides."),
 ) -> None:
-    """The model against published animal measurements: equivalence tests (TOST), a table and a figure per metric."""
+    """The model against published animal measurements: equivalence tests (TOST), a table and a figure per metric.
+    \f
+    Parameters
+    ----------
+    out : Path
+        ``--out``: Folder for validation.json, validation.md and the figures.
+    data : list of Path or None
+        ``--data``: Your measurements: a table (.csv/.toml: metric, behaviour, mean, sd, n, unit) or a curve (.csv: phase, mean_mm, sd_mm, behaviour). Repeatable.
+    set_values : list of str or None
+        ``--set``: Change a parameter: NAME=VALUE (SI units).
+    params_file : Path or None
+        ``--params``: JSON/TOML file of parameter overrides.
+    """
     _call("validate", **locals())
 
 
@@ -138,7 +202,37 @@ def convert(
     bin_s: float = typer.Option(0.01, "--bin", help="Output time bin [s]."),
     plot: Optional[Path] = typer.Option(None, "--plot", help="Also write a PNG of the ENG with the sorted spikes."),
 ) -> None:
-    """Convert an I2 EMG + BN2 ENG recording to a stimulus CSV (paper §2.8)."""
+    """Convert an I2 EMG + BN2 ENG recording to a stimulus CSV (paper §2.8).
+    \f
+    Parameters
+    ----------
+    recording : Path
+        the RECORDING argument: Recording: CSV (time_s + channels) or a Neo format.
+    emg : str
+        ``--emg``: I2 EMG channel (name or index).
+    eng : str
+        ``--eng``: BN2 ENG channel (name or index).
+    out : Path
+        ``--out``: Stimulus CSV to write (time_s,i2_hz,i1i3_hz).
+    classes : list of str or None
+        ``--classes``: ENG amplitude classes driving I1/I3 (default: large).
+    windows : Path or None
+        ``--windows``: neurotic metadata YAML with amplitude_discriminators.
+    dataset : str or None
+        ``--dataset``: Dataset key in the YAML file.
+    threshold_sd : float
+        ``--threshold-sd``: Spike threshold [noise SD].
+    max_isi : float
+        ``--max-isi``: Longer interspike intervals are silence [s].
+    emg_scale : float
+        ``--emg-scale``: I2 EMG scaling [Hz/mV] (Table 1: 7.0).
+    emg_smoothing : float
+        ``--emg-smoothing``: EMG moving-average window [s].
+    bin_s : float
+        ``--bin``: Output time bin [s].
+    plot : Path or None
+        ``--plot``: Also write a PNG of the ENG with the sorted spikes.
+    """
     _call("convert", **locals())
 
 
@@ -149,7 +243,19 @@ def synth(
     out: Path = typer.Option(..., "--out", help="Recording to write: .csv or .mat (Neo's NeoMatlabIO)."),
     truth: Optional[Path] = typer.Option(None, "--truth", help="Also write the ground truth as JSON."),
 ) -> None:
-    """Write a synthetic I2 EMG + BN2 ENG recording of a bite or a swallow."""
+    """Write a synthetic I2 EMG + BN2 ENG recording of a bite or a swallow.
+    \f
+    Parameters
+    ----------
+    behaviour : Behaviour
+        ``--behaviour``: bite or swallow (either spelling).
+    seed : int
+        ``--seed``: Random seed (reproducible).
+    out : Path
+        ``--out``: Recording to write: .csv or .mat (Neo's NeoMatlabIO).
+    truth : Path or None
+        ``--truth``: Also write the ground truth as JSON.
+    """
     _call("synth", behaviour=behaviour.value, seed=seed, out=out, truth=truth)
 
 
@@ -160,7 +266,19 @@ def equilibria(
     as_json: bool = typer.Option(False, "--json", help="Print the report as JSON."),
     set_values: Optional[List[str]] = typer.Option(None, "--set", help="Change a parameter: NAME=VALUE."),
 ) -> None:
-    """Every equilibrium and zone of neutral stability at constant activations, with stability."""
+    """Every equilibrium and zone of neutral stability at constant activations, with stability.
+    \f
+    Parameters
+    ----------
+    i2 : str
+        ``--i2``: I2 activation Act, 0 to 1 (paper's maximal: 0.76 = 8 s at 20 Hz).
+    i1i3 : str
+        ``--i1i3``: I1/I3 activation Act, 0 to 1 (maximal: 0.80).
+    as_json : bool
+        ``--json``: Print the report as JSON.
+    set_values : list of str or None
+        ``--set``: Change a parameter: NAME=VALUE.
+    """
     _call("equilibria", **locals())
 
 
@@ -170,7 +288,17 @@ def timing_map(
     grid: str = typer.Option("40", "--grid", help="Grid size N (N x N), or NxM (onset delays x frequencies)."),
     set_values: Optional[List[str]] = typer.Option(None, "--set", help="Change a parameter: NAME=VALUE."),
 ) -> None:
-    """Peak protraction over I1/I3 onset delay x I1/I3 frequency, with the bite/swallow boundary."""
+    """Peak protraction over I1/I3 onset delay x I1/I3 frequency, with the bite/swallow boundary.
+    \f
+    Parameters
+    ----------
+    out : Path
+        ``--out``: Folder for timing_map.png and timing_map.nc.
+    grid : str
+        ``--grid``: Grid size N (N x N), or NxM (onset delays x frequencies).
+    set_values : list of str or None
+        ``--set``: Change a parameter: NAME=VALUE.
+    """
     _call("timing_map", **locals())
 
 
@@ -180,7 +308,17 @@ def bifurcation(
     levels: str = typer.Option("0,0.25,0.5,0.8", "--levels", help="Activations of the held muscle, comma-separated, 0 to 1."),
     set_values: Optional[List[str]] = typer.Option(None, "--set", help="Change a parameter: NAME=VALUE."),
 ) -> None:
-    """Equilibria as I2 activation grows at several I1/I3 levels, and the reverse, folds marked."""
+    """Equilibria as I2 activation grows at several I1/I3 levels, and the reverse, folds marked.
+    \f
+    Parameters
+    ----------
+    out : Path
+        ``--out``: Folder for bifurcation.png and the NetCDF data.
+    levels : str
+        ``--levels``: Activations of the held muscle, comma-separated, 0 to 1.
+    set_values : list of str or None
+        ``--set``: Change a parameter: NAME=VALUE.
+    """
     _call("bifurcation", **locals())
 
 
@@ -197,7 +335,31 @@ def fit_command(
     starts: int = typer.Option(16, "--starts", help="Sobol starts over the bounds (rounded up to a power of two)."),
     seed: int = typer.Option(0, "--seed", help="Seed of the Sobol starts (reproducible)."),
 ) -> None:
-    """Fit parameters to measured odontophore kinematics, with standard errors, profile-likelihood intervals and identifiability."""
+    """Fit parameters to measured odontophore kinematics, with standard errors, profile-likelihood intervals and identifiability.
+    \f
+    Parameters
+    ----------
+    data : list of Path
+        ``--data``: Measured trace CSV: time_s and x_m (m) or x_mm (mm); a simulate CSV as it is. Repeat for several traces.
+    stimulus : list of Path or None
+        ``--stimulus``: Stimulus CSV (time_s,i2_hz,i1i3_hz) of each --data, in the same order.
+    pulses : list of str or None
+        ``--pulses``: Inline pulses of each --data, in the same order, e.g. 'i2=20@0-5;i1i3=20@3-8.5'.
+    free : list of str
+        ``--free``: Parameter to fit: NAME or NAME=LOW:HIGH (SI units; default bounds: its allowed range). Repeat.
+    offset : bool
+        ``--offset``: Also fit one constant position offset shared by all traces (unknown landmark), reported in mm.
+    out : Path
+        ``--out``: Folder for fit.json, fit.png, params.json.
+    set_values : list of str or None
+        ``--set``: Change a fixed parameter: NAME=VALUE (SI units).
+    params_file : Path or None
+        ``--params``: JSON/TOML file of parameter overrides (the fixed values and the start).
+    starts : int
+        ``--starts``: Sobol starts over the bounds (rounded up to a power of two).
+    seed : int
+        ``--seed``: Seed of the Sobol starts (reproducible).
+    """
     _call("fit", **locals())
 
 
@@ -219,6 +381,31 @@ def animate(
 
     A stimulus is simulated with the quasi-static form (buccalmass.solve.simulate, compiled, as
     `buccalmass simulate --quasi-static`).  Frames: duration x fps / speed.
+    \f
+    Parameters
+    ----------
+    run_file : Path or None
+        the RUN_FILE argument: A run written by `buccalmass simulate` (.nc or .csv).
+    out : Path
+        ``--out``: Movie to write: .mp4 (H.264, imageio-ffmpeg's ffmpeg) or .gif (Pillow).
+    stimulus : Path or None
+        ``--stimulus``: Simulate this stimulus CSV (time_s,i2_hz,i1i3_hz) first.
+    pulses : str or None
+        ``--pulses``: Simulate inline square pulses first, e.g. 'i2=20@0-5;i1i3=20@3-8.5'.
+    duration : float or None
+        ``--duration``: Length of the simulated run [s]; default the stimulus's.
+    fps : float
+        ``--fps``: Movie frames per second [1/s].
+    speed : float
+        ``--speed``: Model seconds per movie second [-].
+    dpi : int
+        ``--dpi``: Resolution: 80 gives 1120 x 480 pixels.
+    set_values : list of str or None
+        ``--set``: Change a parameter: NAME=VALUE (SI units); for a run file, the run's.
+    params_file : Path or None
+        ``--params``: JSON/TOML file of parameter overrides.
+    max_memory : str
+        ``--max-memory``: Refuse a simulated run that would need more memory than this (e.g. 4GB).
     """
     _call("animate", **locals())
 
@@ -229,7 +416,17 @@ def explore(
     no_browser: bool = typer.Option(False, "--no-browser", help="Do not open a browser (print the address)."),
     params_file: Optional[Path] = typer.Option(None, "--params", help="JSON/TOML file of parameter overrides to start from."),
 ) -> None:
-    """Explore the model in a browser: sliders, time courses, the cut-through, Fig 7, the timing map."""
+    """Explore the model in a browser: sliders, time courses, the cut-through, Fig 7, the timing map.
+    \f
+    Parameters
+    ----------
+    port : int
+        ``--port``: Port on 127.0.0.1 to serve the page on.
+    no_browser : bool
+        ``--no-browser``: Do not open a browser (print the address).
+    params_file : Path or None
+        ``--params``: JSON/TOML file of parameter overrides to start from.
+    """
     _call("explore", **locals())
 
 
@@ -242,7 +439,23 @@ def sweep(
     overwrite: bool = typer.Option(False, "--overwrite", help="Replace a store made from a different spec."),
     chunk_size: Optional[int] = typer.Option(None, "--chunk-size", help="Members per task (default: chosen from the sweep's size)."),
 ) -> None:
-    """Run a sweep over parameters and stimulus placeholders on Dask; results in a Zarr store."""
+    """Run a sweep over parameters and stimulus placeholders on Dask; results in a Zarr store.
+    \f
+    Parameters
+    ----------
+    spec_file : Path
+        the SPEC_FILE argument: Sweep spec (TOML; docs/sweeps.md), or a shipped example's name: sweep-timing, sweep-robustness, sweep-x-on (a closed-loop threshold).
+    out : Path
+        ``--out``: Zarr store to write (a folder named *.zarr); resumed if it exists.
+    scheduler : str or None
+        ``--scheduler``: Run on an existing Dask cluster: tcp://HOST:PORT.
+    workers : int or None
+        ``--workers``: Worker processes of the local cluster (default: one per core).
+    overwrite : bool
+        ``--overwrite``: Replace a store made from a different spec.
+    chunk_size : int or None
+        ``--chunk-size``: Members per task (default: chosen from the sweep's size).
+    """
     _call("sweep", **locals())
 
 
@@ -256,7 +469,25 @@ def sensitivity(
     workers: Optional[int] = typer.Option(None, "--workers", help="Worker processes of the local cluster (default: one per core)."),
     overwrite: bool = typer.Option(False, "--overwrite", help="Replace samples made from a different spec."),
 ) -> None:
-    """Global sensitivity (SALib) of every summary output, its samples run (resumably) on Dask."""
+    """Global sensitivity (SALib) of every summary output, its samples run (resumably) on Dask.
+    \f
+    Parameters
+    ----------
+    spec_file : Path
+        the SPEC_FILE argument: Sweep spec (TOML) whose [factors] are ranges ([design] gives only the seed), or a shipped example's name: sensitivity-hinge.
+    method : str
+        ``--method``: sobol (Saltelli sampling, S1/ST) or morris (elementary effects).
+    out : Path
+        ``--out``: Folder for indices.json, indices.csv, sensitivity.png, samples.zarr.
+    n : int or None
+        ``--n``: Base samples N (sobol: a power of 2; N(D+2) runs) or trajectories (morris; N(D+1) runs) (default 256 / 64).
+    scheduler : str or None
+        ``--scheduler``: Run on an existing Dask cluster: tcp://HOST:PORT.
+    workers : int or None
+        ``--workers``: Worker processes of the local cluster (default: one per core).
+    overwrite : bool
+        ``--overwrite``: Replace samples made from a different spec.
+    """
     _call("sensitivity", **locals())
 
 
@@ -276,7 +507,37 @@ def infer_command(
     seed: int = typer.Option(0, "--seed", help="Seed of the Sobol starts (reproducible)."),
     profiles: bool = typer.Option(True, "--profiles/--no-profiles", help="Profile-likelihood intervals and verdicts (bursts); --no-profiles: linearised intervals only, faster."),
 ) -> None:
-    """Infer the motor pattern (I2 and I1/I3 stimulation) that reproduces measured odontophore kinematics, with intervals and identifiability."""
+    """Infer the motor pattern (I2 and I1/I3 stimulation) that reproduces measured odontophore kinematics, with intervals and identifiability.
+    \f
+    Parameters
+    ----------
+    data : list of Path
+        ``--data``: Measured trace CSV: time_s and x_m (m) or x_mm (mm); a simulate CSV as it is. Repeat for several traces of one behaviour (one pattern drives each).
+    out : Path
+        ``--out``: Folder for infer.json, stimulus.csv, infer.png.
+    pattern : str
+        ``--pattern``: bursts (onset, offset, frequency of each burst) or piecewise (a frequency per interval, roughness penalty by GCV).
+    bursts : str
+        ``--bursts``: Bursts per muscle for --pattern bursts, e.g. i2=1,i1i3=2.
+    interval : float
+        ``--interval``: Interval of --pattern piecewise [s].
+    bound : list of str or None
+        ``--bound``: Bounds of a feature: FEATURE=LOW:HIGH (s or Hz; frequencies within 0-30 Hz), e.g. i2_onset_s=0:2. Repeat.
+    free : list of str or None
+        ``--free``: Model parameter fitted jointly: NAME or NAME=LOW:HIGH (SI units). Repeat.
+    offset : bool
+        ``--offset``: Also fit one constant position offset shared by all traces (unknown landmark).
+    set_values : list of str or None
+        ``--set``: Change a fixed parameter: NAME=VALUE (SI units).
+    params_file : Path or None
+        ``--params``: JSON/TOML file of parameter overrides (the fixed values).
+    starts : int
+        ``--starts``: Sobol starts over the bounds (rounded up to a power of two).
+    seed : int
+        ``--seed``: Seed of the Sobol starts (reproducible).
+    profiles : bool
+        ``--profiles/--no-profiles``: Profile-likelihood intervals and verdicts (bursts); --no-profiles: linearised intervals only, faster.
+    """
     _call("infer", **locals())
 
 

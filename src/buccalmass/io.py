@@ -6,7 +6,9 @@ midway leaves no output file at all; a command that writes several files writes
 them into :func:`atomic_directory` (a temporary folder beside the target, moved
 into place at the end), so an interrupted run leaves the previous complete output
 as it was.  :func:`check_writable` lets a command find out, before it computes
-anything, that it will be able to write its output; it creates nothing.
+anything, that it will be able to write its output; it creates nothing.  A file without a
+place for metadata (CSV) gets its provenance record in a sidecar ``<file>.provenance.json``
+(:func:`sidecar_path`), written with it by :func:`atomic_path_with_sidecar`: both or neither.
 Problems with the file system are reported as
 :class:`~buccalmass.errors.InputError` naming the path.
 """

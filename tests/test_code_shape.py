@@ -29,11 +29,6 @@ PENDING = {
     "dopri.py",
     "control/kernel.py",
     "control/run.py",
-    "control/floquet.py",
-    "analysis/continuation.py",
-    "fitting.py",
-    "inference.py",
-    "reproduce.py",
 }
 
 

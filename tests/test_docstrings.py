@@ -52,21 +52,6 @@ SRC = Path(__file__).resolve().parents[1] / "src" / "buccalmass"
 # checked, but expected to fail (a non-strict xfail) until those branches are merged. The lead
 # empties this set at merge, after which every file is checked strictly.
 PENDING = {
-    # i27-structure
-    "cli.py",
-    "cli_reports.py",
-    "commands/*",
-    "io.py",
-    "provenance.py",
-    "fitting.py",
-    "inference.py",
-    "analysis/behaviours.py",
-    "analysis/equilibria.py",
-    "reproduce.py",
-    "budget.py",
-    "checks.py",
-    "plotting/fit.py",
-    "plotting/infer.py",
     # i23-batch / i23-compile
     "solve.py",
     "solvers.py",

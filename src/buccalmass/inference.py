@@ -34,8 +34,11 @@ from typing import Callable
 
 import numpy as np
 
-from . import fitting as F
 from .errors import InputError
+from .fitting import fit
+from .fitting.problem import FIT_RTOL, MODEL_DT, POSITION_SCALE, FreeSpace, _Evaluator, _residual_rows, model_positions
+from .fitting.result import FLOOR_REFERENCE_DT, FLOOR_REFERENCE_RTOL, LEVEL, FitResult
+from .fitting.search import FD_STEP, _best_offsets
 from .params import Parameters
 from .stimulus import Stimulus, square_pulses
 
@@ -96,7 +99,20 @@ class BurstPattern:
     kind = "bursts"
 
     def features(self, end_s: float, bounds: dict) -> tuple[Feature, ...]:
-        """The unknowns with their default bounds for a trace ending at ``end_s`` [s], overridden by ``bounds``."""
+        """The unknowns with their default bounds for a trace ending at ``end_s`` [s], overridden by ``bounds``.
+
+        Parameters
+        ----------
+        end_s : float
+            End of the longest trace [s].
+        bounds : dict
+            ``{feature: (low, high)}`` given with ``--bound`` [s or Hz]; an end ``None`` keeps the default.
+
+        Returns
+        -------
+        tuple of Feature
+            The unknowns, in order.
+        """
         out = []
         for muscle, n in (("i2", self.n_i2), ("i1i3", self.n_i1i3)):
             for k in range(1, n + 1):
@@ -114,7 +130,20 @@ class BurstPattern:
 
     def start(self, features: tuple[Feature, ...], end_s: float) -> np.ndarray:
         """A plausible first start: I2 from 10 % of the trace for a third of it at 20 Hz, I1/I3
-        from half-way to the end at 20 Hz, later bursts after short gaps (then clipped to the bounds)."""
+        from half-way to the end at 20 Hz, later bursts after short gaps (then clipped to the bounds).
+
+        Parameters
+        ----------
+        features : tuple of Feature
+            The unknowns (their bounds).
+        end_s : float
+            End of the longest trace [s].
+
+        Returns
+        -------
+        numpy.ndarray
+            The start, one value per feature [s or Hz].
+        """
         guess = {}
         for f in features:
             if f.name.endswith("frequency_hz"):
@@ -130,7 +159,18 @@ class BurstPattern:
         return np.array([min(max(guess[f.name], f.low), f.high) for f in features])
 
     def bursts(self, values: dict) -> dict[str, list[tuple[float, float, float]]]:
-        """Per muscle the bursts (frequency [Hz], onset [s], offset [s]) of the feature values."""
+        """Per muscle the bursts (frequency [Hz], onset [s], offset [s]) of the feature values.
+
+        Parameters
+        ----------
+        values : dict
+            Feature name -> value [s or Hz].
+
+        Returns
+        -------
+        dict
+            ``{muscle: [(frequency [Hz], onset [s], offset [s]), ...]}``.
+        """
         out = {}
         i2_onset = values.get("i2_onset_s", 0.0)
         for muscle, n in (("i2", self.n_i2), ("i1i3", self.n_i1i3)):
@@ -147,7 +187,20 @@ class BurstPattern:
 
     def stimulus(self, values: dict, end_s: float) -> Stimulus:
         """The square-pulse stimulus of the feature values, lasting at least to ``end_s`` [s]
-        (a burst starting before 0 is cut at 0; one entirely before 0 is dropped)."""
+        (a burst starting before 0 is cut at 0; one entirely before 0 is dropped).
+
+        Parameters
+        ----------
+        values : dict
+            Feature name -> value [s or Hz].
+        end_s : float
+            The stimulus lasts at least to here [s].
+
+        Returns
+        -------
+        Stimulus
+            The square pulses.
+        """
         pulses = {}
         last = end_s
         for muscle, bursts in self.bursts(values).items():
@@ -176,19 +229,72 @@ class PiecewisePattern:
     kind = "piecewise"
 
     def edges(self, end_s: float) -> np.ndarray:
-        """Interval edges from 0 to ``end_s`` [s] (the last interval may be shorter)."""
+        """Interval edges from 0 to ``end_s`` [s] (the last interval may be shorter).
+
+        Parameters
+        ----------
+        end_s : float
+            End of the longest trace [s].
+
+        Returns
+        -------
+        numpy.ndarray
+            The edges [s].
+        """
         n = max(1, int(math.ceil(end_s / self.interval_s - 1e-9)))
         return np.minimum(np.arange(n + 1) * self.interval_s, end_s)
 
     def features(self, end_s: float, bounds: dict) -> tuple[Feature, ...]:
+        """A frequency per interval and muscle, 0 to 30 Hz, overridden by ``bounds``.
+
+        Parameters
+        ----------
+        end_s : float
+            End of the longest trace [s].
+        bounds : dict
+            ``{feature: (low, high)}`` given with ``--bound`` [s or Hz]; an end ``None`` keeps the default.
+
+        Returns
+        -------
+        tuple of Feature
+            The unknowns, in order.
+        """
         n = self.edges(end_s).size - 1
         out = [Feature(f"{m}_f{j}_hz", 0.0, MAX_FREQUENCY_HZ, "Hz") for m in MUSCLES for j in range(n)]
         return tuple(_bounded(f, bounds) for f in out)
 
     def start(self, features, end_s: float) -> np.ndarray:
+        """The first start: every interval at 10 Hz (within its bounds).
+
+        Parameters
+        ----------
+        features : tuple of Feature
+            The unknowns (their bounds).
+        end_s : float
+            End of the longest trace [s].
+
+        Returns
+        -------
+        numpy.ndarray
+            The start, one value per feature [Hz].
+        """
         return np.array([min(max(10.0, f.low), f.high) for f in features])
 
     def stimulus(self, values: dict, end_s: float) -> Stimulus:
+        """The piecewise-constant stimulus of the feature values, lasting to ``end_s`` [s].
+
+        Parameters
+        ----------
+        values : dict
+            Feature name -> value [Hz].
+        end_s : float
+            End of the stimulus [s].
+
+        Returns
+        -------
+        Stimulus
+            The piecewise-constant stimulus.
+        """
         edges = self.edges(end_s)
         n = edges.size - 1
         i2 = [values[f"i2_f{j}_hz"] for j in range(n)] + [0.0]
@@ -210,7 +316,18 @@ def _bounded(f: Feature, bounds: dict) -> Feature:
 
 
 def parse_bound(text: str) -> tuple[str, tuple[float | None, float | None]]:
-    """``NAME=LOW:HIGH`` (the CLI's ``--bound``; either end may be empty) → (name, (low, high))."""
+    """``NAME=LOW:HIGH`` (the CLI's ``--bound``; either end may be empty) → (name, (low, high)).
+
+    Parameters
+    ----------
+    text : str
+        ``NAME=LOW:HIGH`` [s or Hz].
+
+    Returns
+    -------
+    tuple
+        (name, (low, high)); an empty end is ``None``.
+    """
     name, sep, rest = text.partition("=")
     low_text, colon, high_text = rest.partition(":")
     if not sep or not colon or not name.strip():
@@ -226,7 +343,7 @@ def parse_bound(text: str) -> tuple[str, tuple[float | None, float | None]]:
 # --------------------------------------------------------------------------- the problem
 
 
-class InferProblem(F.FreeSpace):
+class InferProblem(FreeSpace):
     """A motor pattern to infer: traces of one behaviour, the pattern's description, free model
     parameters, the fixed rest.
 
@@ -248,10 +365,14 @@ class InferProblem(F.FreeSpace):
         Bounds replacing the features' defaults (feature units; None keeps that end).
     fit_offset : bool
         Fit one landmark offset [m] shared by the traces.
+    model_dt : float
+        Output step of the model runs compared with the traces [s].
+    rtol : float
+        Relative tolerance of the model runs [-].
     """
 
     def __init__(self, traces, pattern, free=(), base: Parameters | None = None, bounds: dict | None = None,
-                 fit_offset: bool = False, model_dt: float = F.MODEL_DT, rtol: float = F.FIT_RTOL):
+                 fit_offset: bool = False, model_dt: float = MODEL_DT, rtol: float = FIT_RTOL):
         self.traces = tuple(traces)
         if not self.traces:
             raise InputError("infer: give at least one trace (--data)")
@@ -282,23 +403,75 @@ class InferProblem(F.FreeSpace):
                              f"(a longer or denser trace) or fewer bursts/intervals")
 
     def parameters(self, theta) -> Parameters:
-        """The model parameters at ``theta`` (the free ones follow the features)."""
+        """The model parameters at ``theta`` (the free ones follow the features).
+
+        Parameters
+        ----------
+        theta : array_like
+            Values of the unknowns (features, then free model parameters) [SI units].
+
+        Returns
+        -------
+        Parameters
+            The base set with the free model parameters at their values.
+        """
         k = len(self.features)
         return self.base.replace(**{f.name: float(v) for f, v in zip(self.model_free, np.asarray(theta)[k:])})
 
     def values(self, theta) -> dict:
-        """Feature name → value [s or Hz] at ``theta``."""
+        """Feature name → value [s or Hz] at ``theta``.
+
+        Parameters
+        ----------
+        theta : array_like
+            Values of the unknowns [SI units].
+
+        Returns
+        -------
+        dict
+            Feature name -> value [s or Hz].
+        """
         return {f.name: float(v) for f, v in zip(self.features, theta)}
 
     def stimulus(self, theta) -> Stimulus:
-        """The pattern's stimulus at ``theta``, lasting at least to the longest trace's end."""
+        """The pattern's stimulus at ``theta``, lasting at least to the longest trace's end.
+
+        Parameters
+        ----------
+        theta : array_like
+            Values of the unknowns [SI units].
+
+        Returns
+        -------
+        Stimulus
+            The pattern's stimulus.
+        """
         return self.pattern.stimulus(self.values(theta), self.end_s)
 
     def start_values(self) -> np.ndarray:
+        """The first start of the search: the pattern's plausible start, then the free parameters' base values.
+
+        Returns
+        -------
+        numpy.ndarray
+            The start [SI units].
+        """
         start = self.pattern.start(self.features, self.end_s)
         return np.concatenate([start, [self.base[f.name] for f in self.model_free]])
 
     def members(self, theta):
+        """What the engine runs for one value of the unknowns: (a stimulus per trace, parameters).
+
+        Parameters
+        ----------
+        theta : array_like
+            Values of the unknowns [SI units].
+
+        Returns
+        -------
+        tuple
+            (the stimulus of each trace, the parameter set).
+        """
         stim = self.stimulus(theta)
         return tuple(stim for _ in self.traces), self.parameters(theta)
 
@@ -336,7 +509,7 @@ class InferResult:
     """An inferred motor pattern.  :meth:`to_json` gives ``infer.json``."""
 
     problem: InferProblem
-    fit: F.FitResult | None  # bursts: the fit of the features (profiles, verdicts); piecewise: None
+    fit: FitResult | None  # bursts: the fit of the features (profiles, verdicts); piecewise: None
     theta: np.ndarray  # best unknowns (features, then free model parameters) [s, Hz, SI]
     model_m: np.ndarray  # model + offset at the data times (concatenated) [m]
     rss_m2: float
@@ -357,6 +530,13 @@ class InferResult:
         return self.problem.stimulus(self.theta)
 
     def to_json(self) -> dict:
+        """The content of ``infer.json`` (numbers SI; ``null`` for undetermined / open).
+
+        Returns
+        -------
+        dict
+            ``infer.json``'s content.
+        """
         out = {
             "pattern": self.problem.pattern.kind,
             "status": self.status,
@@ -387,6 +567,18 @@ class InferResult:
         return out
 
     def features_of(self, frees) -> dict:
+        """The entries of ``features`` for the given free quantities.
+
+        Parameters
+        ----------
+        frees : sequence
+            Free quantities (each with ``name``).
+
+        Returns
+        -------
+        dict
+            ``{name: entry}`` (an empty entry for one not reported).
+        """
         return {f.name: self.features.get(f.name, {}) for f in frees}
 
 
@@ -420,13 +612,13 @@ def infer(problem: InferProblem, *, n_starts: int = 32, n_local: int = 3, seed: 
     InferResult
     """
     if isinstance(problem.pattern, BurstPattern):
-        result = F.fit(problem, n_starts=n_starts, n_local=n_local, seed=seed, profiles=profiles, profile_steps=PROFILE_STEPS,
-                       progress=progress)
+        result = fit(problem, n_starts=n_starts, n_local=n_local, seed=seed, profiles=profiles, profile_steps=PROFILE_STEPS,
+                     progress=progress)
         return _burst_result(problem, result)
     return _piecewise(problem, n_starts=n_starts, seed=seed, progress=progress or (lambda text: None))
 
 
-def _burst_result(problem: InferProblem, fit: F.FitResult) -> InferResult:
+def _burst_result(problem: InferProblem, fit: FitResult) -> InferResult:
     """The fit of the features as bursts: profiled features as they are, derived times
     (offsets, I1/I3's absolute onset) with linearised intervals from the covariance."""
     from scipy.stats import t as student_t
@@ -438,7 +630,7 @@ def _burst_result(problem: InferProblem, fit: F.FitResult) -> InferResult:
     corr = fit.correlations[: len(names), : len(names)]
     with np.errstate(invalid="ignore"):
         cov = corr * np.outer(se, se)
-    tq = float(student_t.ppf(0.5 + F.LEVEL / 2, problem.n_data - problem.n_fitted))
+    tq = float(student_t.ppf(0.5 + LEVEL / 2, problem.n_data - problem.n_fitted))
 
     def profiled(name):
         e = est[name]
@@ -508,16 +700,42 @@ def _piecewise(problem: InferProblem, *, n_starts: int, seed: int, progress) -> 
     +- 1.96 sqrt(diag(s^2 (J^T J + lambda D^T D)^-1)), s^2 = RSS / (n - tr A), plus the
     numerical floor mapped the same way, clipped to the bounds.
     """
-    from scipy.optimize import least_squares
+    ev = _Evaluator(problem)
+    data_mm = problem.data / POSITION_SCALE
+    n, p = data_mm.size, problem.n_free
+    u = _piecewise_start(ev, data_mm, n_starts, seed, progress)
+    scores, solutions = _penalised_path(ev, data_mm, u, progress)
+    k = int(np.argmin([s["gcv_mm2"] for s in scores]))
+    u, J, Hinv, rss, trace_a, status = solutions[k]
+    lam = GCV_LAMBDAS[k]
+    z, c = u[:p], (u[p] if problem.fit_offset else 0.0)
+    theta = problem.physical(z)
+    s2 = rss / max(n - trace_a, 1.0)
+    lo, hi = _piecewise_bands(problem, theta, J, Hinv, s2)
+    x, ok = ev.model_mm(z[None, :])
+    converged = status > 0 and bool(ok[0])
+    result = InferResult(problem=problem, fit=None, theta=theta, model_m=(x[0] + c) * POSITION_SCALE, rss_m2=rss * POSITION_SCALE**2,
+                         sigma_m=math.sqrt(s2) * POSITION_SCALE, offset_m=c * POSITION_SCALE,
+                         piecewise=_piecewise_muscles(problem, theta, lo, hi),
+                         features={f.name: {"estimate": float(theta[i]), "ci95": [float(lo[i]), float(hi[i])], "unit": f.unit,
+                                            "interval": "Bayesian band of the penalised fit"} for i, f in enumerate(problem.free)},
+                         penalty={"lambda": lam, "rule": "generalised cross-validation (smallest n RSS / (n - tr A)^2 over the lambdas tried)",
+                                  "scores": scores, "effective_dof": trace_a,
+                                  "meaning": "lambda multiplies the sum of squared differences of neighbouring intervals' frequencies, in units of 30 Hz, against residuals in mm"},
+                         status="converged" if converged else "not converged: the largest number of evaluations was reached",
+                         converged=converged, n_evaluations=ev.n_evaluations)
+    if k in (0, len(GCV_LAMBDAS) - 1):
+        result.notes.append(f"GCV chose the {'largest' if k == 0 else 'smallest'} lambda tried ({lam:g}); the optimum may lie beyond")
+    return result
+
+
+def _piecewise_start(ev: _Evaluator, data_mm: np.ndarray, n_starts: int, seed: int, progress) -> np.ndarray:
+    """The best of constant levels of each muscle (a 2-D Sobol sample) and the default start, in
+    one batch: the unknowns (scaled; the offset [mm] last if fitted)."""
     from scipy.stats import qmc
 
-    ev = F._Evaluator(problem)
-    data_mm = problem.data / F.POSITION_SCALE
-    n, p = data_mm.size, problem.n_free
+    problem = ev.problem
     nf = len(problem.features)
-    D = _difference_matrix(problem)
-    use_off = problem.fit_offset
-    # starts: constant levels of each muscle (a 2-D Sobol sample) plus the default start, in one batch
     progress(f"evaluating {n_starts} constant-level starts")
     levels = qmc.Sobol(d=2, scramble=True, seed=seed).random_base2(int(math.ceil(math.log2(max(n_starts, 2)))))
     z_start = np.clip(problem.scaled(problem.start_values()), 0, 1)
@@ -526,22 +744,34 @@ def _piecewise(problem: InferProblem, *, n_starts: int, seed: int, progress) -> 
     starts[1:, :half] = levels[:, :1]
     starts[1:, half:nf] = levels[:, 1:2]
     x, ok = ev.model_mm(starts)
-    off = F._best_offsets(np.nan_to_num(x), data_mm[None, :]) if use_off else np.zeros(len(starts))
-    rss0 = (F._residual_rows(x, ok, data_mm[None, :], off) ** 2).sum(axis=1)
+    off = _best_offsets(np.nan_to_num(x), data_mm[None, :]) if problem.fit_offset else np.zeros(len(starts))
+    rss0 = (_residual_rows(x, ok, data_mm[None, :], off) ** 2).sum(axis=1)
     best = int(np.argmin(rss0))
-    u = np.r_[starts[best], [off[best]] if use_off else []]
-    q = p + int(use_off)
+    return np.r_[starts[best], [off[best]] if problem.fit_offset else []]
 
-    def split(u):
-        return u[:p], (u[p] if use_off else 0.0)
+
+def _penalised_path(ev: _Evaluator, data_mm: np.ndarray, u: np.ndarray, progress) -> tuple[list, list]:
+    """The penalised fit at each lambda of :data:`GCV_LAMBDAS`, each warm-started from the last.
+
+    Returns (a score per lambda: GCV [mm^2], RSS [m^2], effective unknowns; a solution per lambda:
+    (unknowns, J, (J^T J + lambda D^T D)^-1, RSS [mm^2], tr A, least_squares status))."""
+    from scipy.optimize import least_squares
+
+    problem = ev.problem
+    n, p = data_mm.size, problem.n_free
+    use_off = problem.fit_offset
+    D = _difference_matrix(problem)
+    Dq = np.hstack([D, np.zeros((D.shape[0], int(use_off)))])
+    lower = np.r_[np.zeros(p), [-np.inf] * int(use_off)]
+    upper = np.r_[np.ones(p), [np.inf] * int(use_off)]
 
     def jac_data(u):
-        z, c = split(u)
-        step = np.where(z + F.FD_STEP <= 1.0, F.FD_STEP, -F.FD_STEP)
+        z, c = u[:p], (u[p] if use_off else 0.0)
+        step = np.where(z + FD_STEP <= 1.0, FD_STEP, -FD_STEP)
         rows = np.repeat(z[None, :], p + 1, axis=0)
         rows[np.arange(1, p + 1), np.arange(p)] += step
         xs, oks = ev.model_mm(rows)
-        r0 = F._residual_rows(xs[:1], oks[:1], data_mm[None, :], np.array([c]))[0]
+        r0 = _residual_rows(xs[:1], oks[:1], data_mm[None, :], np.array([c]))[0]
         J = (xs[1:] - xs[:1]) / step[:, None]
         J[~oks[1:]] = 0.0
         J = J.T
@@ -549,63 +779,56 @@ def _piecewise(problem: InferProblem, *, n_starts: int, seed: int, progress) -> 
             J = np.hstack([J, np.ones((n, 1))])
         return r0, J
 
-    scores = []
-    solutions = []
+    cache: dict = {}
+
+    def both(u):
+        key = u.tobytes()
+        if key not in cache:
+            cache.clear()
+            cache[key] = jac_data(u)
+        return cache[key]
+
+    scores, solutions = [], []
     for lam in GCV_LAMBDAS:
         progress(f"penalised fit, lambda {lam:g}")
+        cache.clear()  # each lambda's fit evaluates its start afresh
         root = math.sqrt(lam)
-        Dq = np.hstack([D, np.zeros((D.shape[0], int(use_off)))])
-        cache = {}
-
-        def both(u):
-            key = u.tobytes()
-            if key not in cache:
-                cache.clear()
-                cache[key] = jac_data(u)
-            return cache[key]
-
-        def fun(u):
-            r0, _ = both(u)
-            return np.concatenate([r0, root * (Dq @ u)])
-
-        def jac(u):
-            _, J = both(u)
-            return np.vstack([J, root * Dq])
-
-        lower = np.r_[np.zeros(p), [-np.inf] * int(use_off)]
-        upper = np.r_[np.ones(p), [np.inf] * int(use_off)]
-        sol = least_squares(fun, np.clip(u, lower, upper), jac=jac, bounds=(lower, upper), method="trf", max_nfev=30,
+        sol = least_squares(lambda u: np.concatenate([both(u)[0], root * (Dq @ u)]), np.clip(u, lower, upper),
+                            jac=lambda u: np.vstack([both(u)[1], root * Dq]), bounds=(lower, upper), method="trf", max_nfev=30,
                             ftol=1e-8, xtol=1e-10, gtol=1e-8)
         u = sol.x
         r0, J = both(u)
         rss = float(r0 @ r0)
-        H = J.T @ J + lam * (Dq.T @ Dq)
-        Hinv = np.linalg.pinv(H)
+        Hinv = np.linalg.pinv(J.T @ J + lam * (Dq.T @ Dq))
         trace_a = float(np.trace(J @ Hinv @ J.T))
         gcv = n * rss / max(n - trace_a, 1.0) ** 2
-        scores.append({"lambda": lam, "gcv_mm2": gcv, "rss_m2": rss * F.POSITION_SCALE**2, "effective_dof": trace_a})
+        scores.append({"lambda": lam, "gcv_mm2": gcv, "rss_m2": rss * POSITION_SCALE**2, "effective_dof": trace_a})
         solutions.append((u.copy(), J, Hinv, rss, trace_a, int(sol.status)))
-    k = int(np.argmin([s["gcv_mm2"] for s in scores]))
-    u, J, Hinv, rss, trace_a, status = solutions[k]
-    lam = GCV_LAMBDAS[k]
-    z, c = split(u)
-    theta = problem.physical(z)
-    dof = max(n - trace_a, 1.0)
-    s2 = rss / dof
-    sd_z = np.sqrt(np.maximum(np.diag(Hinv) * s2, 0.0))
-    # the numerical floor through the same penalised solution map (fitting's rule)
-    floor_z = np.zeros(q)
+    return scores, solutions
+
+
+def _piecewise_bands(problem: InferProblem, theta: np.ndarray, J: np.ndarray, Hinv: np.ndarray, s2: float) -> tuple[np.ndarray, np.ndarray]:
+    """The 95 % Bayesian band of each unknown [Hz]: 1.96 sd from ``s2`` [mm^2] Hinv, plus the
+    numerical floor mapped through the same penalised solution (fitting's rule), within the bounds."""
     from .solve import SaveAt, Tolerances
 
-    runs = [F.model_positions(problem, theta[None, :]), F.model_positions(problem, theta[None, :], rtol=F.FLOOR_REFERENCE_RTOL, dt=F.FLOOR_REFERENCE_DT),
-            F.model_positions(problem, theta[None, :], rtol=Tolerances().rtol, dt=SaveAt().dt)]
+    p = problem.n_free
+    sd_z = np.sqrt(np.maximum(np.diag(Hinv) * s2, 0.0))
+    floor_z = np.zeros(J.shape[1])
+    runs = [model_positions(problem, theta[None, :]), model_positions(problem, theta[None, :], rtol=FLOOR_REFERENCE_RTOL, dt=FLOOR_REFERENCE_DT),
+            model_positions(problem, theta[None, :], rtol=Tolerances().rtol, dt=SaveAt().dt)]
     if all(ok.all() for _, ok in runs):
-        errs = np.vstack([runs[0][0][0] - runs[1][0][0], runs[2][0][0] - runs[1][0][0]]) / F.POSITION_SCALE
+        errs = np.vstack([runs[0][0][0] - runs[1][0][0], runs[2][0][0] - runs[1][0][0]]) / POSITION_SCALE
         floor_z = np.abs(Hinv @ J.T) @ np.abs(errs).max(axis=0)
     width = problem.high - problem.low
     zq = 1.959963984540054  # normal 97.5 % point (Bayesian band)
     lo = np.clip(theta - (zq * sd_z[:p] + floor_z[:p]) * width, problem.low, problem.high)
     hi = np.clip(theta + (zq * sd_z[:p] + floor_z[:p]) * width, problem.low, problem.high)
+    return lo, hi
+
+
+def _piecewise_muscles(problem: InferProblem, theta: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> dict:
+    """Per muscle: the interval edges [s], the frequencies and their bands [Hz], and each interval."""
     edges = problem.pattern.edges(problem.end_s)
     nint = edges.size - 1
     muscles = {}
@@ -616,19 +839,4 @@ def _piecewise(problem: InferProblem, *, n_starts: int, seed: int, progress) -> 
                            "intervals": [{"start_s": float(edges[j]), "end_s": float(edges[j + 1]),
                                           "frequency_hz": {"estimate": float(theta[sl][j]), "ci95": [float(lo[sl][j]), float(hi[sl][j])]}}
                                          for j in range(nint)]}
-    features = {f.name: {"estimate": float(theta[i]), "ci95": [float(lo[i]), float(hi[i])], "unit": f.unit, "interval": "Bayesian band of the penalised fit"}
-                for i, f in enumerate(problem.free)}
-    x, ok = ev.model_mm(z[None, :])
-    model_m = (x[0] + c) * F.POSITION_SCALE
-    converged = status > 0 and bool(ok[0])
-    result = InferResult(problem=problem, fit=None, theta=theta, model_m=model_m, rss_m2=rss * F.POSITION_SCALE**2,
-                         sigma_m=math.sqrt(s2) * F.POSITION_SCALE, offset_m=c * F.POSITION_SCALE, piecewise=muscles,
-                         features=features,
-                         penalty={"lambda": lam, "rule": "generalised cross-validation (smallest n RSS / (n - tr A)^2 over the lambdas tried)",
-                                  "scores": scores, "effective_dof": trace_a,
-                                  "meaning": "lambda multiplies the sum of squared differences of neighbouring intervals' frequencies, in units of 30 Hz, against residuals in mm"},
-                         status="converged" if converged else "not converged: the largest number of evaluations was reached",
-                         converged=converged, n_evaluations=ev.n_evaluations)
-    if k in (0, len(GCV_LAMBDAS) - 1):
-        result.notes.append(f"GCV chose the {'largest' if k == 0 else 'smallest'} lambda tried ({lam:g}); the optimum may lie beyond")
-    return result
+    return muscles

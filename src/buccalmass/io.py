@@ -6,7 +6,9 @@ midway leaves no output file at all; a command that writes several files writes
 them into :func:`atomic_directory` (a temporary folder beside the target, moved
 into place at the end), so an interrupted run leaves the previous complete output
 as it was.  :func:`check_writable` lets a command find out, before it computes
-anything, that it will be able to write its output; it creates nothing.
+anything, that it will be able to write its output; it creates nothing.  A file without a
+place for metadata (CSV) gets its provenance record in a sidecar ``<file>.provenance.json``
+(:func:`sidecar_path`), written with it by :func:`atomic_path_with_sidecar`: both or neither.
 Problems with the file system are reported as
 :class:`~buccalmass.errors.InputError` naming the path.
 """
@@ -14,6 +16,7 @@ Problems with the file system are reported as
 from __future__ import annotations
 
 import contextlib
+import json
 import os
 import tempfile
 from pathlib import Path
@@ -25,7 +28,18 @@ from .signals import deferred_signals, note_written
 #: Temporary folders of the atomic_directory blocks now open (their files are not outputs yet).
 _ACTIVE_FOLDERS: list[Path] = []
 
-__all__ = ["atomic_path", "atomic_directory", "atomic_write_text", "check_writable", "header_is_data", "jsonable", "write_run"]
+__all__ = [
+    "atomic_directory",
+    "atomic_path",
+    "atomic_path_with_sidecar",
+    "atomic_write_text",
+    "check_writable",
+    "header_is_data",
+    "jsonable",
+    "sidecar_path",
+    "write_run",
+    "write_sidecar",
+]
 
 
 def _umask() -> int:
@@ -65,6 +79,18 @@ def check_writable(path: str | Path, *, directory: bool = False) -> Path:
     Nothing is created: missing folders are made only when the output is written
     (:func:`atomic_path`, :func:`atomic_directory`), after every input has been
     checked, so a bad value never leaves an empty output folder behind.
+
+    Parameters
+    ----------
+    path : str or Path
+        The output file or folder.
+    directory : bool
+        ``path`` is a folder.
+
+    Returns
+    -------
+    Path
+        ``path`` as a Path.
     """
     path = Path(path)
     what = "the folder" if directory else "its folder"
@@ -96,6 +122,16 @@ def atomic_path(path: str | Path) -> Iterator[Path]:
     On any exception (and on an interrupt, :class:`buccalmass.signals.Interrupted`)
     the temporary file is removed, folders created for it are removed again, and
     ``path`` is untouched.  The file gets the usual permissions (0666 less the umask).
+
+    Parameters
+    ----------
+    path : str or Path
+        The output file.
+
+    Yields
+    ------
+    Path
+        The temporary path to write to.
     """
     path = Path(path)
     created = _make_parent(path)
@@ -134,6 +170,16 @@ def atomic_directory(path: str | Path) -> Iterator[Path]:
     one of the same name, other files in ``path`` are left alone), with SIGINT and
     SIGTERM held during the moves.  On any exception or interrupt the temporary
     folder is deleted and ``path``, with a previous complete output, is untouched.
+
+    Parameters
+    ----------
+    path : str or Path
+        The output folder.
+
+    Yields
+    ------
+    Path
+        The temporary folder to write into.
 
     Examples
     --------
@@ -212,7 +258,15 @@ def _replace_entry(entry: Path, target: Path, folder: Path) -> None:
 
 def check_out_folder(out: Path, marker: str) -> None:
     """Fail before any work if ``out`` cannot receive the outputs (a new folder, an empty one,
-    or one holding a previous output with ``marker``, e.g. ``fit.json``); writes nothing."""
+    or one holding a previous output with ``marker``, e.g. ``fit.json``); writes nothing.
+
+    Parameters
+    ----------
+    out : Path
+        The output folder.
+    marker : str
+        The file a previous output of the command holds (e.g. ``fit.json``).
+    """
     if out.exists() and not out.is_dir():
         raise InputError(f"--out {out}: exists and is not a folder")
     if out.is_dir() and any(out.iterdir()) and not (out / marker).exists():
@@ -230,7 +284,22 @@ def read_csv_text(path: str | Path, what: str, **options):
     """Read a CSV file as text columns (``pandas.DataFrame`` of ``str``, ``#`` comments skipped,
     column names stripped), with the package's one-line errors for a folder, a missing or empty
     file and a file that is not CSV; ``what`` names the file's kind in them ("stimulus file").
-    ``options`` go to :func:`pandas.read_csv` (e.g. its missing-value rules)."""
+    ``options`` go to :func:`pandas.read_csv` (e.g. its missing-value rules).
+
+    Parameters
+    ----------
+    path : str or Path
+        The CSV file.
+    what : str
+        The file's kind, for messages.
+    **options
+        Further options of :func:`pandas.read_csv`.
+
+    Returns
+    -------
+    pandas.DataFrame
+        The columns, as text.
+    """
     import pandas as pd
 
     path = Path(path)
@@ -251,6 +320,16 @@ def read_csv_text(path: str | Path, what: str, **options):
 
 def header_is_data(names) -> bool:
     """True if every column name of a CSV reads as a number: its first line is data, not a header.
+
+    Parameters
+    ----------
+    names : sequence
+        The column names pandas read.
+
+    Returns
+    -------
+    bool
+        Whether the first line is data.
 
     Examples
     --------
@@ -291,7 +370,15 @@ def write_json_and_figures(out: str | Path, documents: dict, figures: dict, *, d
 
 
 def atomic_write_text(path: str | Path, text: str) -> None:
-    """Write ``text`` to ``path`` atomically (UTF-8)."""
+    """Write ``text`` to ``path`` atomically (UTF-8).
+
+    Parameters
+    ----------
+    path : str or Path
+        The output file.
+    text : str
+        Its content.
+    """
     with atomic_path(path) as tmp:
         tmp.write_text(text, encoding="utf-8")
 
@@ -326,6 +413,72 @@ def jsonable(value):
     return value
 
 
+def sidecar_path(path: str | Path) -> Path:
+    """Where the provenance of a file without a place for metadata goes.
+
+    Parameters
+    ----------
+    path : str or Path
+        The output file.
+
+    Returns
+    -------
+    Path
+        ``<path>.provenance.json`` beside it.
+    """
+    path = Path(path)
+    return path.with_name(path.name + ".provenance.json")
+
+
+def write_sidecar(path: str | Path, record: dict) -> Path:
+    """Write ``record`` as JSON beside ``path`` (:func:`sidecar_path`), atomically.
+
+    Parameters
+    ----------
+    path : str or Path
+        The output file the record describes.
+    record : dict
+        The provenance record (:func:`buccalmass.provenance.provenance`).
+
+    Returns
+    -------
+    Path
+        The sidecar written.
+    """
+    side = sidecar_path(path)
+    atomic_write_text(side, json.dumps(record, indent=2) + "\n")
+    return side
+
+
+@contextlib.contextmanager
+def atomic_path_with_sidecar(path: str | Path, record: dict | None) -> Iterator[Path]:
+    """:func:`atomic_path` for ``path`` plus its provenance sidecar: both or neither.
+
+    The sidecar (:func:`sidecar_path`) is written from ``record`` and both are renamed into
+    place when the block ends without an exception.
+
+    Parameters
+    ----------
+    path : str or Path
+        The output file.
+    record : dict or None
+        The provenance record (:func:`buccalmass.provenance.provenance`); ``None`` writes
+        ``path`` alone.
+
+    Yields
+    ------
+    Path
+        The temporary path to write ``path`` to.
+    """
+    if record is None:
+        with atomic_path(path) as tmp:
+            yield tmp
+        return
+    with atomic_path(sidecar_path(path)) as side_tmp, atomic_path(path) as tmp:
+        side_tmp.write_text(json.dumps(record, indent=2) + "\n", encoding="utf-8")
+        yield tmp
+
+
 def _csv_columns() -> tuple[str, ...]:
     from .schema import LOOP_COURSES, TIME_COURSES
 
@@ -346,7 +499,18 @@ def _csv_text(columns: dict) -> str:
 def arrays_to_columns(arrays: dict) -> dict:
     """The CSV columns of a single run given as :func:`buccalmass.solve.simulate`'s
     ``output="arrays"`` (member first, one member): ``time_s`` and the schema's time courses in
-    its order (no xarray, no pandas)."""
+    its order (no xarray, no pandas).
+
+    Parameters
+    ----------
+    arrays : dict
+        The run's arrays (member first, one member) [SI units].
+
+    Returns
+    -------
+    dict
+        ``{column: array}``, ``time_s`` first [s, SI units].
+    """
     columns = {"time_s": arrays["time"]}
     n_t = len(arrays["time"])
     for name in _csv_columns()[1:]:
@@ -361,7 +525,18 @@ def arrays_to_columns(arrays: dict) -> dict:
 def run_to_frame(ds):
     """A single run (:func:`buccalmass.solve.simulate` output) as a DataFrame, time as
     ``time_s``: the time courses of the schema (:mod:`buccalmass.schema`) in its order,
-    then any other variable over ``time``; the column names carry the units."""
+    then any other variable over ``time``; the column names carry the units.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        A single run.
+
+    Returns
+    -------
+    pandas.DataFrame
+        The columns, ``time_s`` first [s, SI units].
+    """
     import pandas as pd
 
     columns = {"time_s": ds["time"].values}
@@ -382,12 +557,19 @@ def write_run(ds, path: str | Path, provenance: dict | None = None) -> None:
     output="arrays")``: a CSV is then written without importing xarray or pandas).
     ``provenance`` (:func:`buccalmass.provenance.provenance`) goes into the NetCDF
     attributes, or beside a CSV as ``<file>.provenance.json``; both files or neither.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset or dict
+        The run (or, for CSV, its arrays).
+    path : str or Path
+        Output file, ``.csv`` or ``.nc``.
+    provenance : dict or None
+        The provenance record; ``None``: none written.
     """
     path = Path(path)
     suffix = path.suffix.lower()
     if suffix == ".csv":
-        from .provenance import atomic_path_with_sidecar
-
         if isinstance(ds, dict):
             text = _csv_text(arrays_to_columns(ds))
         else:

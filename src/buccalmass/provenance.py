@@ -14,7 +14,7 @@ Use :func:`provenance` to build the record, then the helper for the format:
 * JSON (``summary.json``): ``summary["provenance"] = record``;
 * Markdown (``report.md``): ``provenance_markdown(record)``;
 * CSV and other files without a place for metadata: a sidecar JSON file
-  ``<file>.provenance.json`` beside them, :func:`write_sidecar` (atomic).
+  ``<file>.provenance.json`` beside them, :func:`buccalmass.io.write_sidecar` (atomic).
 
 The command line is the one :func:`buccalmass.cli.main` received
 (:func:`set_command_line`); from Python it is the process's own (``python script.py ...``).
@@ -31,21 +31,17 @@ Examples
 
 from __future__ import annotations
 
-import contextlib
 import json
 import shlex
 import sys
 from pathlib import Path
-from typing import Any, Iterator, Sequence
+from typing import Any, Sequence
 
 __all__ = [
     "provenance",
     "changed_parameters",
     "provenance_attrs",
     "provenance_markdown",
-    "write_sidecar",
-    "atomic_path_with_sidecar",
-    "sidecar_path",
     "set_command_line",
     "command_line",
 ]
@@ -54,7 +50,13 @@ _COMMAND_LINE: list[str] | None = None
 
 
 def set_command_line(argv: Sequence[str] | None) -> None:
-    """Record the arguments the command line was called with (without the program name)."""
+    """Record the arguments the command line was called with (without the program name).
+
+    Parameters
+    ----------
+    argv : sequence of str or None
+        The arguments; ``None`` forgets them.
+    """
     global _COMMAND_LINE
     _COMMAND_LINE = None if argv is None else [str(a) for a in argv]
 
@@ -62,14 +64,36 @@ def set_command_line(argv: Sequence[str] | None) -> None:
 def command_line(argv: Sequence[str] | None = None) -> str:
     """The command, shell-quoted: ``buccalmass ARGS...`` from ``argv`` or the command line
     :func:`buccalmass.cli.main` recorded; otherwise (called from Python) the process's own,
-    ``python SCRIPT ARGS...``."""
+    ``python SCRIPT ARGS...``.
+
+    Parameters
+    ----------
+    argv : sequence of str or None
+        The arguments; ``None``: the recorded ones, or the process's.
+
+    Returns
+    -------
+    str
+        The command, shell-quoted.
+    """
     if argv is None and _COMMAND_LINE is None:
         return shlex.join([Path(sys.executable).name, *sys.argv])
     return shlex.join(["buccalmass", *[str(a) for a in (argv if argv is not None else _COMMAND_LINE)]])
 
 
 def changed_parameters(params) -> dict[str, dict[str, Any]]:
-    """``{name: {"value", "default", "unit"}}`` for each parameter that differs from the defaults [SI]."""
+    """``{name: {"value", "default", "unit"}}`` for each parameter that differs from the defaults [SI].
+
+    Parameters
+    ----------
+    params : Parameters or None
+        The parameter set [SI units]; ``None``: none changed.
+
+    Returns
+    -------
+    dict
+        ``{name: {value, default, unit}}``.
+    """
     from .params import SPECS, Parameters
 
     if params is None:
@@ -116,6 +140,16 @@ def provenance_attrs(record: dict[str, Any]) -> dict[str, str | float]:
     ``buccalmass_version``, ``command``, ``parameters`` ("default"/"modified"),
     ``parameters_changed`` (the JSON of the changed set) and one
     ``parameter_<name>`` [SI, unit in the JSON] per changed parameter.
+
+    Parameters
+    ----------
+    record : dict
+        The record (:func:`provenance`).
+
+    Returns
+    -------
+    dict
+        ``{attribute: str or float}``.
     """
     attrs: dict[str, str | float] = {
         "buccalmass_version": record["version"],
@@ -129,7 +163,18 @@ def provenance_attrs(record: dict[str, Any]) -> dict[str, str | float]:
 
 
 def provenance_markdown(record: dict[str, Any]) -> str:
-    """A ``## Provenance`` section for a markdown report."""
+    """A ``## Provenance`` section for a markdown report.
+
+    Parameters
+    ----------
+    record : dict
+        The record (:func:`provenance`).
+
+    Returns
+    -------
+    str
+        The section, Markdown.
+    """
     lines = [
         "## Provenance",
         "",
@@ -143,37 +188,3 @@ def provenance_markdown(record: dict[str, Any]) -> str:
         lines.append("- parameters changed from the defaults:")
         lines += [f"  - `{n}` = {e['value']:.6g} {e['unit']} (default {e['default']:.6g})" for n, e in changed.items()]
     return "\n".join(lines) + "\n"
-
-
-def sidecar_path(path: str | Path) -> Path:
-    """``<path>.provenance.json``: where the provenance of a file without metadata goes."""
-    path = Path(path)
-    return path.with_name(path.name + ".provenance.json")
-
-
-def write_sidecar(path: str | Path, record: dict[str, Any]) -> Path:
-    """Write ``record`` as JSON beside ``path`` (:func:`sidecar_path`), atomically; return its path."""
-    from .io import atomic_write_text
-
-    side = sidecar_path(path)
-    atomic_write_text(side, json.dumps(record, indent=2) + "\n")
-    return side
-
-
-@contextlib.contextmanager
-def atomic_path_with_sidecar(path: str | Path, record: dict[str, Any] | None) -> Iterator[Path]:
-    """:func:`buccalmass.io.atomic_path` for ``path`` plus its provenance sidecar: both or neither.
-
-    Yields the temporary path to write ``path`` to; the sidecar (:func:`sidecar_path`)
-    is written from ``record`` and both are renamed into place when the block ends
-    without an exception.  ``record=None`` writes ``path`` alone.
-    """
-    from .io import atomic_path
-
-    if record is None:
-        with atomic_path(path) as tmp:
-            yield tmp
-        return
-    with atomic_path(sidecar_path(path)) as side_tmp, atomic_path(path) as tmp:
-        side_tmp.write_text(json.dumps(record, indent=2) + "\n", encoding="utf-8")
-        yield tmp

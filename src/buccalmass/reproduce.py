@@ -11,6 +11,7 @@ from __future__ import annotations
 import json
 import math
 import re
+import sys
 import time
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -44,6 +45,18 @@ def stated_band(text: str, count: bool = False) -> tuple[float | None, float | N
       "≤ v": at most v + half a unit of its last digit; a count (``count``): exactly v.
 
     None if ``text`` is not one of these (a qualitative claim: its row states its band).
+
+    Parameters
+    ----------
+    text : str
+        The value as printed in the paper.
+    count : bool
+        The value is a count (exact).
+
+    Returns
+    -------
+    tuple or None
+        (low, high) [the value's unit; None for an open side], or None for a qualitative claim.
     """
     m = _MEAN_SD.match(text)
     if m:
@@ -98,16 +111,19 @@ class Check:
 
     @property
     def paper_band(self) -> tuple[float | None, float | None] | None:
+        """The range the paper's printed value stands for (:func:`stated_band`), or the row's own."""
         if self.paper_low is not None or self.paper_high is not None:
             return self.paper_low, self.paper_high
         return stated_band(self.paper, self.count)
 
     @property
     def our_band(self) -> tuple[float | None, float | None] | None:
+        """The range this row accepts (our tolerance), or None."""
         return (self.low, self.high) if self.low is not None or self.high is not None else None
 
     @property
     def grade(self) -> str:
+        """"met", "met within our tolerance" or "not met" (:data:`GRADES`), or an uncounted kind ("input", "shown")."""
         if self.calibrated:
             return INPUT
         if self.expected is not None:
@@ -135,7 +151,13 @@ class Check:
         return "–".join(one(v) for v in self.model) if isinstance(self.model, tuple) else one(self.model)
 
     def as_dict(self) -> dict:
-        """The row for summary.json: every field, both bands and the grade."""
+        """The row for summary.json: every field, both bands and the grade.
+
+        Returns
+        -------
+        dict
+            The row's fields (SI or the unit in its quantity).
+        """
         band = self.paper_band
         return {"quantity": self.quantity, "paper": self.paper,
                 "model": list(self.model) if isinstance(self.model, tuple) else self.model,
@@ -144,6 +166,13 @@ class Check:
                 "tolerance_reason": self.tolerance_reason, "note": self.note, "grade": self.grade}
 
     def row(self) -> str:
+        """The row of the report's table.
+
+        Returns
+        -------
+        str
+            The row of the report's Markdown table.
+        """
         band = self.expected if self.expected is not None else _band_text(self.paper_band)
         ours = _band_text(self.our_band)
         if ours and self.tolerance_reason:
@@ -226,10 +255,18 @@ def _figs_4_5(params: Parameters, results: dict, figures: dict, checks: list, no
         {"I2": limit, "A": limit_a, "B": limit_b},
         {"I2 alone": runs.i2_only, "I2 + I1/I3": runs.i2_i1i3, "A: F_oI2 × 3": runs.fo_x3, "B: τ / 3": runs.fast_activation},
     )
+    checks += _fig45_checks(params, results, runs, props, limit, float(sign_change), trans, limits_by_speed, limits_by_speed_steady)
+    checks += _fig4_shape_checks(params, results)
+
+
+def _fig45_checks(params: Parameters, results: dict, runs, props: dict, limit: float, sign_change: float, trans: float,
+                  limits_by_speed: dict, limits_by_speed_steady: dict) -> list:
+    """The report's rows of Figs 4 and 5: rest, the static limits, the peaks with and without
+    I1/I3 and under neuromodulation, I1/I3's sign change, latency, threshold and relaxation."""
     calib = "fixed by the calibration (docs/calibration.md), not a prediction"
     biting = "a biting displacement: at least the in vivo mean − 1 SD (0.56 − 0.02)"
-    checks += [
-        Check("rest: I2 length / optimal", "0.95", rest_ratio, 0.90, 1.00,
+    return [
+        Check("rest: I2 length / optimal", "0.95", results["rest_i2_length_ratio"], 0.90, 1.00,
               "paper Discussion: the model's 95 %", tolerance_reason="within half its gap to the in vivo 85 % (Yu et al. 1999): "
               "the rest position is a calibration choice the paper's conditions do not fix exactly (docs/calibration.md)"),
         Check("I2 alone, static limit [BML] (Fig 4c)", "≈ 0.45", limit, 0.40, 0.50, calib, calibrated=True),
@@ -272,7 +309,6 @@ def _figs_4_5(params: Parameters, results: dict, figures: dict, checks: list, no
             for speed, value in limits_by_speed.items() if float(speed) > 0
         ],
     ]
-    checks += _fig4_shape_checks(params, results)
 
 
 def _spans(intervals) -> str:
@@ -309,16 +345,14 @@ def _fig4_shape_checks(params: Parameters, results: dict) -> list:
 
 
 def _fig6(params: Parameters, results: dict, figures: dict, checks: list, notes: list) -> None:
-    from .analysis.behaviours import (
-        behaviour_set_summary,
+    from .analysis.behaviour_report import fig6_checks, report_lines
+    from .analysis.behaviour_sensitivity import (
         duration_sensitivity_lines,
-        fig6_checks,
         i2_drive_sensitivity,
-        report_lines,
-        run_behaviour,
         sensitivity_lines,
         swallow_duration_sensitivity,
     )
+    from .analysis.behaviours import behaviour_set_summary, run_behaviour
     from .plotting.fig6 import plot_fig6
     from .recordings.synth import default_behaviour_set
 
@@ -356,10 +390,10 @@ def _fig6(params: Parameters, results: dict, figures: dict, checks: list, notes:
 
 
 def _fig6_check(*args, **kwargs) -> Check:
-    """A Fig 6 row of :func:`~buccalmass.analysis.behaviours.fig6_checks`: its range is our
+    """A Fig 6 row of :func:`~buccalmass.analysis.behaviour_report.fig6_checks`: its range is our
     tolerance; the paper's band is the one its printed value stands for (:func:`stated_band`)."""
     row = Check(*args, **kwargs)
-    reasons = {"mean peak": "issue 8's range for synthetic recordings; the paper says only 'consistent with' the in vivo means",
+    reasons = {"mean peak": "our range for synthetic recordings; the paper says only 'consistent with' the in vivo means",
                "force is": "a majority of each kind, as the paper's own 7 of 9 and 5 of 6 are",
                "stable state": "a majority of each kind (the paper gives no count)"}
     reason = next((r for key, r in reasons.items() if key in row.quantity), "")
@@ -494,7 +528,18 @@ def _movies(params: Parameters, results: dict, figures: dict, checks: list, note
 
 def grade_counts(checks: list[Check]) -> dict:
     """How many rows have each grade (``met``, ``met_within_tolerance``, ``not_met``) and how many
-    are uncounted (``inputs``, ``shown``)."""
+    are uncounted (``inputs``, ``shown``).
+
+    Parameters
+    ----------
+    checks : list of Check
+        The report's rows.
+
+    Returns
+    -------
+    dict
+        ``{grade or uncounted kind: count}``.
+    """
     grades = [c.grade for c in checks]
     return {"met": grades.count(MET), "met_within_tolerance": grades.count(MET_TOLERANCE), "not_met": grades.count(NOT_MET),
             "inputs": grades.count(INPUT), "shown": grades.count(SHOWN)}
@@ -502,7 +547,18 @@ def grade_counts(checks: list[Check]) -> dict:
 
 def headline(checks: list[Check]) -> str:
     """The report's count: claims met at the paper's own precision, met within a tolerance we
-    set, not met; inputs (calibrated) and rows shown without a paper value are not counted."""
+    set, not met; inputs (calibrated) and rows shown without a paper value are not counted.
+
+    Parameters
+    ----------
+    checks : list of Check
+        The report's rows.
+
+    Returns
+    -------
+    str
+        The sentence.
+    """
     c = grade_counts(checks)
     total = c["met"] + c["met_within_tolerance"] + c["not_met"]
     text = (f"**{c['met']} met, {c['met_within_tolerance']} met within our tolerance, {c['not_met']} not met, "
@@ -513,7 +569,26 @@ def headline(checks: list[Check]) -> str:
 
 
 def build_report(params: Parameters, results: dict, checks: list[Check], notes: list[str], provenance: dict | None = None) -> str:
-    """The markdown report."""
+    """The markdown report.
+
+    Parameters
+    ----------
+    params : Parameters
+        The parameters the reproduction ran with [SI units].
+    results : dict
+        The reproduction's numbers (summary.json).
+    checks : list of Check
+        The counted and shown rows.
+    notes : list of str
+        Notes for the end of the report.
+    provenance : dict or None
+        The provenance record.
+
+    Returns
+    -------
+    str
+        ``report.md``.
+    """
     lines = [
         "# buccalmass: reproduction of Sutton et al. (2004)",
         "",
@@ -561,10 +636,28 @@ def run_reproduction(
     failed run leaves ``out_dir`` as it was.  ``provenance``
     (:func:`buccalmass.provenance.provenance`, default: built from ``params``) goes
     into ``summary.json`` and ``report.md``.
-    """
-    from .provenance import provenance as make_provenance
 
+    Parameters
+    ----------
+    out_dir : str or Path
+        Output folder.
+    params : Parameters or None
+        The parameters [SI units]; ``None``: the defaults.
+    progress : bool
+        Show a progress bar (on standard error, and only when it is a terminal).
+    provenance : dict or None
+        The provenance record; ``None``: built from ``params``.
+
+    Returns
+    -------
+    dict
+        The summary (the content of ``summary.json``).
+    """
+    from rich.console import Console
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+    from .progress import is_terminal
+    from .provenance import provenance as make_provenance
 
     params = params or Parameters.default()
     out_dir = Path(out_dir)
@@ -574,7 +667,10 @@ def run_reproduction(
     notes: list[str] = []
     steps = _available_steps()
     started = time.perf_counter()
-    with Progress(TextColumn("{task.description}"), BarColumn(), TimeElapsedColumn(), disable=not progress, transient=False) as bar:
+    # on standard error and only on a terminal, as every command's bar (buccalmass.progress)
+    shown = progress and is_terminal(sys.stderr)
+    with Progress(TextColumn("{task.description}"), BarColumn(), TimeElapsedColumn(), console=Console(file=sys.stderr),
+                  disable=not shown, transient=True) as bar:
         task = bar.add_task("reproduce", total=len(steps) + 1)
         for label, step in steps:
             bar.update(task, description=label)

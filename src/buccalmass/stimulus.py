@@ -142,7 +142,7 @@ class Stimulus:
         provenance : dict, optional
             The provenance record for the sidecar; no sidecar when None.
         """
-        from .provenance import atomic_path_with_sidecar
+        from .io import atomic_path_with_sidecar
 
         with atomic_path_with_sidecar(path, provenance) as tmp:
             tmp.write_text(self.to_frame().to_csv(index=False, float_format="%.17g"), encoding="utf-8")

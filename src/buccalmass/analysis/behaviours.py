@@ -55,6 +55,10 @@ Other definitions (ours; the paper gives none):
 * Onset "relative to I2": the latency from I2 onset [s], and the phase, that
   latency over the I2 burst duration [-] (< 1: during the I2 burst).  The
   every-bite-earlier test is made on the phase, and reported for the latency.
+
+The report's rows and table of Fig 6 are in :mod:`buccalmass.analysis.behaviour_report`, the
+sensitivity of the counts to the synthetic recordings in
+:mod:`buccalmass.analysis.behaviour_sensitivity`.
 """
 
 from __future__ import annotations
@@ -67,7 +71,7 @@ import numpy as np
 import xarray as xr
 
 from ..params import Parameters
-from .equilibria import ATTRACTOR_RTOL, end_attractors  # the physics; re-exported here
+from .settling import ATTRACTOR_RTOL, end_attractors  # the physics; re-exported here
 from ..recordings import default_behaviour_set, recording_to_stimulus
 from ..recordings.synth import EMG_CHANNEL, ENG_CHANNEL, SyntheticBehaviour
 from ..reference import IN_VIVO_PEAK_BML
@@ -83,14 +87,8 @@ __all__ = [
     "behaviour_metrics",
     "stimulus_onsets",
     "behaviour_set_summary",
-    "report_lines",
-    "fig6_checks",
     "PEAK_ACCEPTED_BML",
     "i1i3_transition_bml",
-    "i2_drive_sensitivity",
-    "sensitivity_lines",
-    "swallow_duration_sensitivity",
-    "duration_sensitivity_lines",
     "ACTIVE_IMPULSE_TOLERANCE_NS",
     "i1i3_active_axial_force",
     "i1i3_active_impulse",
@@ -113,6 +111,18 @@ def i1i3_active_axial_force(run: xr.Dataset, params: Parameters | None = None) -
     (eq 9): the run's ``f_i1i3_active_n``, which the solve layer computes with the one
     integrand :func:`buccalmass.forces.i1i3_active_axial_force` (also the compiled
     solver's quadrature).  ``params`` is accepted for compatibility and not used.
+
+    Parameters
+    ----------
+    run : xarray.Dataset
+        A run of :func:`buccalmass.solve.simulate`.
+    params : Parameters or None
+        Not used.
+
+    Returns
+    -------
+    numpy.ndarray
+        The force at each sample [N], positive anterior.
     """
     return np.asarray(run["f_i1i3_active_n"].values, dtype=float)
 
@@ -122,6 +132,18 @@ def i1i3_active_impulse(run: xr.Dataset, params: Parameters | None = None) -> tu
 
     :func:`buccalmass.summary.active_summary` on the run's samples (trapezoidal rule;
     module docstring): the quadrature the report uses.
+
+    Parameters
+    ----------
+    run : xarray.Dataset
+        A run of :func:`buccalmass.solve.simulate`.
+    params : Parameters or None
+        Not used.
+
+    Returns
+    -------
+    tuple of float
+        (impulse [N s], time I1/I3 is active [s]).
     """
     t = run["time"].values
     if t.size < 2:
@@ -131,14 +153,42 @@ def i1i3_active_impulse(run: xr.Dataset, params: Parameters | None = None) -> tu
 
 
 def i1i3_force_verdict(impulse_ns: float, active_time_s: float) -> str:
-    """"protracts", "retracts" or "neither" from :func:`i1i3_active_impulse` (module docstring)."""
+    """"protracts", "retracts" or "neither" from :func:`i1i3_active_impulse` (module docstring).
+
+    Parameters
+    ----------
+    impulse_ns : float
+        I1/I3's active impulse [N s].
+    active_time_s : float
+        Time I1/I3 is active [s].
+
+    Returns
+    -------
+    str
+        ``"protracts"``, ``"retracts"`` or ``"neither"``.
+    """
     if not (active_time_s > 0.0) or not math.isfinite(impulse_ns) or abs(impulse_ns) < ACTIVE_IMPULSE_TOLERANCE_NS:
         return "neither"
     return "protracts" if impulse_ns > 0.0 else "retracts"
 
 
 def i1i3_attractor(run: xr.Dataset, params: Parameters | None = None, *, settle_s: float = 200.0) -> dict:
-    """The stable equilibrium the run ends in (module docstring); :func:`i1i3_attractors` of one run."""
+    """The stable equilibrium the run ends in (module docstring); :func:`i1i3_attractors` of one run.
+
+    Parameters
+    ----------
+    run : xarray.Dataset
+        A run of :func:`buccalmass.solve.simulate`.
+    params : Parameters or None
+        The run's parameters; ``None``: the defaults.
+    settle_s : float
+        How long the final state is continued [s].
+
+    Returns
+    -------
+    dict
+        The run's entry of :func:`i1i3_attractors`.
+    """
     return i1i3_attractors([run], params, settle_s=settle_s)[0]
 
 
@@ -147,7 +197,16 @@ def i1i3_attractors(runs: Sequence[xr.Dataset], params: Parameters | None = None
 
     Every run's final state (position and Maxwell force) is continued at its final
     activations for ``settle_s`` [s], all runs in one compiled batch
-    (:func:`~buccalmass.analysis.equilibria.settle_many`).
+    (:func:`~buccalmass.analysis.settling.settle_many`).
+
+    Parameters
+    ----------
+    runs : sequence of xarray.Dataset
+        Runs of :func:`buccalmass.solve.simulate`.
+    params : Parameters or None
+        Their parameters; ``None``: the defaults.
+    settle_s : float
+        How long the final states are continued [s].
 
     Returns
     -------
@@ -184,7 +243,7 @@ def i1i3_attractors(runs: Sequence[xr.Dataset], params: Parameters | None = None
 #: Tolerance on the model's *mean* peak per behaviour [BML].  Bites: 3 in vivo SDs
 #: (0.02 BML is from few MRI bites and is finer than the model claims to be; 3 SD
 #: still excludes the I2-only limit of 0.45 BML, paper Results).  Swallows: 0.10 BML,
-#: 1.4 in vivo SDs (issue 8's acceptance).  The paper itself says only "consistent with".
+#: 1.4 in vivo SDs (our acceptance for synthetic recordings).  The paper itself says only "consistent with".
 PEAK_TOLERANCE_BML = {"bite": 0.06, "swallow": 0.10}
 
 #: Accepted range of the model's mean peak per behaviour [BML]: in vivo mean ± tolerance.
@@ -280,7 +339,24 @@ def run_behaviours(
     form: str = "quasi-static",
     **conversion,
 ) -> list[xr.Dataset]:
-    """Recording → stimulus → simulation for many behaviours, in one batch (:func:`run_behaviour`)."""
+    """Recording → stimulus → simulation for many behaviours, in one batch (:func:`run_behaviour`).
+
+    Parameters
+    ----------
+    behaviours : sequence of SyntheticBehaviour
+        Recordings with their ground truth.
+    params : Parameters or None
+        Model parameters; ``None``: the defaults.
+    form : str
+        ``"quasi-static"`` or ``"full"``.
+    **conversion
+        Passed to :func:`~buccalmass.recordings.recording_to_stimulus`.
+
+    Returns
+    -------
+    list of xarray.Dataset
+        One run per behaviour (as :func:`run_behaviour`).
+    """
     converted = [recording_to_stimulus(b.recording, EMG_CHANNEL, ENG_CHANNEL, **conversion) for b in behaviours]
     runs = _simulate_members([c[0] for c in converted], params, form, [b.recording.duration_s for b in behaviours])
     return [_annotate(run, b, stimulus, diag) for run, b, (stimulus, diag) in zip(runs, behaviours, converted)]
@@ -349,7 +425,18 @@ def _annotate(run: xr.Dataset, behaviour: SyntheticBehaviour, stimulus, diag) ->
 
 
 def stimulus_onsets(run: xr.Dataset) -> tuple[float, float, float]:
-    """(I2 onset, I2 offset, large-unit onset) of the stimulus [s] (module docstring)."""
+    """(I2 onset, I2 offset, large-unit onset) of the stimulus [s] (module docstring).
+
+    Parameters
+    ----------
+    run : xarray.Dataset
+        A run of :func:`run_behaviour` (its stimulus).
+
+    Returns
+    -------
+    tuple of float
+        (I2 onset, I2 offset, large-unit onset) [s]; NaN where there is none.
+    """
     t = run["stimulus_time"].values
     i2 = run["stimulus_i2_hz"].values
     i1i3 = run["stimulus_i1i3_hz"].values
@@ -377,6 +464,22 @@ def behaviour_metrics(run: xr.Dataset, transition_bml: float | None = None, para
     ``i1i3_active_impulse_ns`` [N s], ``i1i3_active_time_s`` [s], ``i1i3_force``
     ("protracts" / "retracts" / "neither"), ``attractor``, ``settled_bml`` [BML]
     (``attractor``: the run's :func:`i1i3_attractors` entry, computed if not given).
+
+    Parameters
+    ----------
+    run : xarray.Dataset
+        A run of :func:`run_behaviour`.
+    transition_bml : float or None
+        I1/I3's transition [BML]; ``None``: :func:`i1i3_transition_bml`.
+    params : Parameters or None
+        The run's parameters; ``None``: the defaults.
+    attractor : dict or None
+        The run's :func:`i1i3_attractors` entry; ``None``: computed.
+
+    Returns
+    -------
+    dict
+        The numbers above.
     """
     i2_on, i2_off, large_on = stimulus_onsets(run)
     t = run["time"].values
@@ -416,7 +519,18 @@ def behaviour_metrics(run: xr.Dataset, transition_bml: float | None = None, para
 def i1i3_transition_bml(params: Parameters | None = None) -> float:
     """Displacement where I1/I3's mechanical advantage turns positive (Fig 4e "Trans.") [BML]:
     X/Y changes sign where the sphere's centre crosses the ring plane, X = 0
-    (:func:`buccalmass.analysis.protocols.transition_bml`)."""
+    (:func:`buccalmass.analysis.protocols.transition_bml`).
+
+    Parameters
+    ----------
+    params : Parameters or None
+        The parameters; ``None``: the defaults.
+
+    Returns
+    -------
+    float
+        The transition, displacement from rest [BML].
+    """
     from .protocols import transition_bml
 
     return float(transition_bml(params or Parameters.default()))
@@ -527,248 +641,3 @@ def behaviour_set_summary(
         "peaks": peaks,
         "timing": timing,
     }
-
-
-def fig6_checks(summary: dict, check_cls) -> list:
-    """Counted rows of the reproduction report for Fig 6 (paper Results, Fig 6, Discussion).
-
-    ``check_cls`` is :class:`buccalmass.reproduce.Check` (passed in so that analysis does
-    not import the reporting layer).  Accepted ranges: the peak means' from
-    :data:`PEAK_ACCEPTED_BML`, the counts a majority of each kind (the paper's own
-    counts, 7 of 9 and 5 of 6, are majorities; issue 8 asks for at least 5 of 9 and 4
-    of 6).
-    """
-    c, p, tm = summary["counts"], summary["peaks"], summary["timing"]
-    rows = []
-    for kind, label in (("bite", "bites"), ("swallow", "swallows")):
-        q = p[kind]
-        lo, hi = PEAK_ACCEPTED_BML[kind]
-        rows.append(check_cls(
-            f"Fig 6: mean peak protraction, {label} [BML]",
-            f"{q['in_vivo_mean_bml']:.2f} ± {q['in_vivo_sd_bml']:.2f} (in vivo)",
-            q["mean_bml"], lo, hi,
-            f"model {q['mean_bml']:.3f} ± {q['sd_bml']:.3f}, n = {q['n']}; the mean is "
-            f"{'inside' if abs(q['mean_bml'] - q['in_vivo_mean_bml']) <= q['in_vivo_sd_bml'] else 'outside'} the in vivo "
-            f"mean ± 1 SD, {q['n_within_in_vivo_sd']} of {q['n']} runs inside it; the range is issue 8's, the paper says "
-            f"only 'consistent with' the in vivo means",
-        ))
-    nb, ns = c["bites"], c["swallows"]
-    rows += [
-        check_cls("Fig 6: bites in which I1/I3's active force is positive while it acts", "7 of 9",
-                  float(c["bites_i1i3_protracts"]), 5, None,
-                  f"of {nb}; older criterion (total impulse to the peak > 0): {c['bites_impulse_to_peak_positive']} of {nb}", count=True),
-        check_cls("Fig 6: swallows in which I1/I3's active force is negative while it acts", "5 of 6",
-                  float(c["swallows_i1i3_retracts"]), 4, None,
-                  f"of {ns}; older criterion (total impulse to the peak ≤ 0): {c['swallows_impulse_to_peak_not_positive']} of {ns}", count=True),
-        check_cls("Discussion: bites that end in I1/I3's protracted stable state", "biting: 'stably protracted'",
-                  float(c["bites_attractor_protracted"]), 5, None, f"of {nb}; the equilibria at the run's final activations", count=True),
-        check_cls("Discussion: swallows that end in I1/I3's retracted stable state", "swallowing: 'stably retracted'",
-                  float(c["swallows_attractor_retracted"]), 4, None, f"of {ns}; the equilibria at the run's final activations", count=True),
-        check_cls("Fig 6 caption: large-unit onset earlier (relative to I2) in every bite than in every swallow", "all 9 vs all 6",
-                  "yes" if tm["large_onset_earlier_in_every_bite"] else "no", expected="yes",
-                  note=f"bite max phase {tm['bite_max_phase']:.2f} vs swallow min {tm['swallow_min_phase']:.2f} of the I2 burst; "
-                       f"by latency {tm['bite_max_latency_s']:.2f} s vs {tm['swallow_min_latency_s']:.2f} s"),
-    ]
-    return rows
-
-
-def report_lines(summary: dict) -> list[str]:
-    """Markdown for the report's Fig 6 section: a statement that the data are synthetic and a
-    per-behaviour table (the counted rows are :func:`fig6_checks`)."""
-    c = summary["counts"]
-    lines = [
-        f"> {summary['note']}",
-        "",
-        f"I1/I3's transition (mechanical advantage changes sign): {summary['i1i3_transition_bml']:.3f} BML; "
-        f"bites with large-unit onset beyond it: {c['bites_large_onset_after_transition']} of {c['bites']}.",
-        "Criterion (analysis/behaviours.py): the sign of the integral of I1/I3's *active* axial force "
-        "(Act·LT·FV, no passive tension) over the time Act_I1I3 > 0; the attractor is the stable state the "
-        "run's final state settles in at the final activations (protracted: anterior of the ring plane).",
-        "",
-        "| # | kind | peak [BML] | peak time [s] | I1/I3 active impulse [N s] | I1/I3 active for [s] | I1/I3 force | "
-        "attractor (settles at [BML]) | total impulse to peak [N s] | I2 mean [Hz] | large onset − I2 onset [s] | "
-        "phase of I2 burst | x at large onset [BML] |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
-    ]
-    for i, r in enumerate(summary["behaviours"]):
-        lines.append(
-            f"| {i} | {r['kind']} | {r['peak_protraction_bml']:.3f} | {r['peak_time_s']:.2f} "
-            f"| {r['i1i3_active_impulse_ns']:.3g} | {r['i1i3_active_time_s']:.2f} | {r['i1i3_force']} "
-            f"| {r['attractor']} ({r['settled_bml']:.3f}) | {r['i1i3_protraction_impulse_ns']:.3g} "
-            f"| {r['i2_mean_hz']:.1f} | {r['large_onset_latency_s']:.2f} | {r['large_onset_phase']:.2f} "
-            f"| {r['x_at_large_onset_bml']:.3f} |"
-        )
-    return lines
-
-
-#: Synthetic I2 drive levels of :func:`i2_drive_sensitivity` [Hz]: the mean frequency the
-#: I2 EMG burst converts to, each ±25 % between animals (the default set: 20 Hz, i.e.
-#: 15–25 Hz, Hurwitz et al. 1996).
-I2_DRIVE_LEVELS_HZ = (10.0, 15.0, 20.0, 25.0, 30.0)
-
-#: Level of the default set [Hz] (:class:`~buccalmass.recordings.synth.SynthParams`).
-DEFAULT_I2_DRIVE_HZ = 20.0
-
-
-def _batch_verdicts(behaviours: Sequence[SyntheticBehaviour], params: Parameters) -> tuple[list[float], list[str]]:
-    """(peaks [BML], verdicts of the paper's criterion) of behaviours, in one batch.
-
-    The numbers of :func:`_simulate_members` (the same batch, each member cut at its own
-    duration by :func:`_cut_rule`, the active quadrature of :func:`active_summary` on the cut
-    samples) from the solve layer's plain arrays (``output="arrays"``): a sensitivity table has
-    ~100 members and needs two numbers of each, not a Dataset each."""
-    params = params or Parameters.default()
-    durations = [float(b.recording.duration_s) for b in behaviours]
-    stimuli = [recording_to_stimulus(b.recording, EMG_CHANNEL, ENG_CHANNEL)[0] for b in behaviours]
-    out = simulate(stimuli, params, form="quasi-static", duration=max(durations), output="arrays")
-    t, a0 = out["time"], params["activation_offset"]
-    peaks, verdicts = [], []
-    for b, d in enumerate(durations):
-        j, w = _cut_rule(t, d)
-        t_cut = np.array(t[:j]) if w is None else np.append(t[:j], d)  # writable, contiguous: one compiled signature
-        x, a, f = (np.ascontiguousarray(_cut_series(out[name][b], j, w)) for name in ("x_bml", "a_i1i3", "f_i1i3_active_n"))
-        active, active_t = active_summary(t_cut, a - a0, f)
-        peaks.append(float(np.nanmax(x)))
-        verdicts.append(i1i3_force_verdict(float(active), float(active_t)))
-    return peaks, verdicts
-
-
-def i2_drive_sensitivity(seed: int = 0, params: Parameters | None = None, levels_hz: Sequence[float] = I2_DRIVE_LEVELS_HZ) -> dict:
-    """The Fig 6 counts and mean peaks as the synthetic I2 drive of one behaviour changes.
-
-    The synthetic set's most consequential input is how strongly I2 is driven
-    (docs/recordings.md): it decides how far I2 alone has carried the sphere, relative
-    to I1/I3's unstable equilibrium, when I1/I3's force starts.  For each level f and
-    each behaviour kind separately, the same default set (same seed, timing and ENG) is
-    generated with that kind's I2 EMG burst converting to U(0.75 f, 1.25 f) Hz (the
-    other kind at its default), converted, and simulated with the batch engine; the
-    counts use the paper's criterion (:func:`i1i3_force_verdict`).
-
-    Returns
-    -------
-    dict
-        ``{"bite": rows, "swallow": rows}``; per row: ``i2_hz`` [Hz], ``n``,
-        ``i1i3_protracts``, ``i1i3_retracts`` (counts of that kind), ``mean_peak_bml``
-        [BML].
-    """
-    from ..recordings.synth import SynthParams
-
-    params = params or Parameters.default()
-    groups = []  # (kind, level, behaviours of that kind)
-    for kind in ("bite", "swallow"):
-        for level in levels_hz:
-            drive = {f"{kind}_i2_hz": (0.75 * level, 1.25 * level)}
-            groups.append((kind, level, default_behaviour_set(seed, SynthParams(**drive), only=kind)))
-    peaks, verdicts = _batch_verdicts([b for _, _, bs in groups for b in bs], params)  # the whole table: one batch
-    out = {"bite": [], "swallow": []}
-    k = 0
-    for kind, level, behaviours in groups:
-        p_, v_ = peaks[k:k + len(behaviours)], verdicts[k:k + len(behaviours)]
-        k += len(behaviours)
-        out[kind].append(
-            {
-                "i2_hz": float(level),
-                "n": len(behaviours),
-                "i1i3_protracts": v_.count("protracts"),
-                "i1i3_retracts": v_.count("retracts"),
-                "mean_peak_bml": float(np.mean(p_)),
-            }
-        )
-    return out
-
-
-#: Factors on the swallows' I2 burst duration of :func:`swallow_duration_sensitivity` [-].
-SWALLOW_DURATION_FACTORS = (1.0, 1.25, 1.5, 2.0)
-
-
-def swallow_duration_sensitivity(seed: int = 0, params: Parameters | None = None,
-                                 factors: Sequence[float] = SWALLOW_DURATION_FACTORS) -> list[dict]:
-    """The swallow counts as the swallows' I2 burst (protraction phase) is made longer.
-
-    The swallow's I2 burst is the shortest protraction the in vivo kinematics allow
-    (:mod:`buccalmass.recordings.synth`: peak 0.28 ± 0.07 BML at half the largest speed,
-    4.0 mm/s).  A factor f stands for a mean speed 1/f of that (``swallow_mean_over_peak_speed``
-    / f); the rate, the ENG and the bites are unchanged.
-
-    Returns
-    -------
-    list of dict
-        Per factor: ``factor`` [-], ``i2_burst_s`` (range over the swallows) [s],
-        ``mean_peak_bml`` [BML], ``i1i3_retracts``, ``n``.
-    """
-    from ..recordings.synth import SynthParams
-
-    params = params or Parameters.default()
-    base = SynthParams().swallow_mean_over_peak_speed
-    rows = []
-    groups = [(f, default_behaviour_set(seed, SynthParams(swallow_mean_over_peak_speed=base / f), only="swallow")) for f in factors]
-    peaks, verdicts = _batch_verdicts([b for _, bs in groups for b in bs], params)  # the whole table: one batch
-    k = 0
-    for f, behaviours in groups:
-        p_, v_ = peaks[k:k + len(behaviours)], verdicts[k:k + len(behaviours)]
-        k += len(behaviours)
-        bursts = [b.truth.i2_off_s - b.truth.i2_on_s for b in behaviours]
-        rows.append({"factor": float(f), "i2_burst_s": [float(min(bursts)), float(max(bursts))],
-                     "mean_peak_bml": float(np.mean(p_)), "i1i3_retracts": v_.count("retracts"), "n": len(behaviours)})
-    return rows
-
-
-def duration_sensitivity_lines(rows: list[dict]) -> list[str]:
-    """Markdown table of :func:`swallow_duration_sensitivity`."""
-    mean, sd = IN_VIVO_PEAK_BML["swallow"]
-    count, of = PAPER_COUNTS["swallows_i1i3_retracts"]
-    lines = [
-        "Sensitivity of the swallows to the duration of their I2 burst (rate and everything else at the default; "
-        "factor 1 = the shortest protraction the in vivo kinematics allow):",
-        "",
-        "| swallow I2 burst × | I2 burst [s] | mean swallow peak [BML] | I1/I3 retracts |",
-        "| --- | --- | --- | --- |",
-    ]
-    for r in rows:
-        lines.append(f"| {r['factor']:g}{' (default)' if r['factor'] == 1.0 else ''} | {r['i2_burst_s'][0]:.2f}–{r['i2_burst_s'][1]:.2f} "
-                     f"| {r['mean_peak_bml']:.3f} | {r['i1i3_retracts']} of {r['n']} |")
-    lines += [f"| paper (in vivo recordings) | — | {mean:.2f} ± {sd:.2f} | {count} of {of} |", ""]
-    near = min(rows, key=lambda r: abs(r["mean_peak_bml"] - mean))
-    lines += [
-        f"Closest to the in vivo mean swallow peak: factor {near['factor']:g} (mean {near['mean_peak_bml']:.3f} BML), "
-        f"where {near['i1i3_retracts']} of {near['n']} swallows retract. In the model a swallow that protracts to the in vivo "
-        "mean lies past I1/I3's unstable equilibrium (0.258 BML with I1/I3 maximal, Fig 7c) and holds its peak for about "
-        "a second after the I2 burst (the hinge's stick zone, I2's slow relaxation), so I1/I3 arriving 0.4–0.9 s after the "
-        "burst pushes it forward: the paper's 5 of 6 and its 0.28 BML mean are in tension in this model "
-        "(docs/recordings.md).",
-        "",
-    ]
-    return lines
-
-
-def sensitivity_lines(table: dict) -> list[str]:
-    """Markdown tables of :func:`i2_drive_sensitivity`, with where the paper's counts fall."""
-    paper = {"bite": ("protracts", PAPER_COUNTS["bites_i1i3_protracts"], IN_VIVO_PEAK_BML["bite"]),
-             "swallow": ("retracts", PAPER_COUNTS["swallows_i1i3_retracts"], IN_VIVO_PEAK_BML["swallow"])}
-    lines = []
-    for kind, label in (("bite", "bites"), ("swallow", "swallows")):
-        key, (count, of), (mean, sd) = paper[kind]
-        rows = table[kind]
-        lines += [
-            f"Sensitivity of the {label} to their synthetic I2 drive (the other kind at its default; "
-            "same recordings otherwise; batch engine; the paper's criterion):",
-            "",
-            f"| {kind} I2 burst [Hz, ±25 %] | mean {kind} peak [BML] | I1/I3 protracts | I1/I3 retracts |",
-            "| --- | --- | --- | --- |",
-        ]
-        for r in rows:
-            mark = " (default)" if r["i2_hz"] == DEFAULT_I2_DRIVE_HZ else ""
-            lines.append(f"| {r['i2_hz']:g}{mark} | {r['mean_peak_bml']:.3f} | {r['i1i3_protracts']} of {r['n']} | {r['i1i3_retracts']} of {r['n']} |")
-        lines.append(f"| paper (in vivo recordings) | {mean:.2f} ± {sd:.2f} | "
-                     + (f"{count} of {of} |  |" if kind == "bite" else f" | {count} of {of} |"))
-        hits = [r["i2_hz"] for r in rows if r[f"i1i3_{key}"] * of >= count * r["n"]]
-        within = [r["i2_hz"] for r in rows if abs(r["mean_peak_bml"] - mean) <= sd]
-        lines += [
-            "",
-            f"The paper's {label} count ({count} of {of} {key}, or more) is met at I2 levels "
-            f"{', '.join(f'{h:g}' for h in hits) + ' Hz' if hits else 'none of those tried'}; "
-            f"its mean peak (within one in vivo SD) at "
-            f"{', '.join(f'{h:g}' for h in within) + ' Hz' if within else 'none of those tried'}.",
-            "",
-        ]
-    return lines

@@ -6,9 +6,8 @@ from __future__ import annotations
 from pathlib import Path
 from typing import List, Optional
 
-import typer
-
-from ..cli import _compile_notice, _params, app
+from .common import compile_notice as _compile_notice
+from .common import parameters as _params
 from ..errors import InputError
 
 
@@ -23,19 +22,41 @@ def _range(text: str, option: str) -> tuple[float, float]:
     return lo, hi
 
 
-@app.command("continue")
-def continue_command(
-    parameter: str = typer.Option(..., "--parameter", help="Continued: act_i2, act_i1i3 (held activations) or a parameter name (`buccalmass params`)."),
-    over: str = typer.Option(..., "--range", help="LO,HI of the continued parameter [its unit], e.g. 0,1."),
-    out: Path = typer.Option(..., "--out", help="Folder for continuation.json and continuation.png."),
-    i2: float = typer.Option(0.0, "--i2", help="I2 activation held (start value if continued) [-]."),
-    i1i3: float = typer.Option(0.0, "--i1i3", help="I1/I3 activation held (start value if continued) [-]."),
-    second: Optional[str] = typer.Option(None, "--second", help="Continue every fold in this second parameter too (fold curves)."),
-    second_range: Optional[str] = typer.Option(None, "--second-range", help="LO,HI of the second parameter [its unit], e.g. 0,1."),
-    step: float = typer.Option(0.005, "--step", help="Largest continuation step in (X [BML], parameter/scale) [-]."),
-    set_values: Optional[List[str]] = typer.Option(None, "--set", help="Change a parameter: NAME=VALUE (SI units)."),
+def run(
+    *,
+    parameter,
+    over,
+    out,
+    i2,
+    i1i3,
+    second,
+    second_range,
+    step,
+    set_values,
 ) -> None:
-    """Equilibria and stick-zone edges continued in one parameter: stability, folds, fold curves."""
+    """Equilibria and stick-zone edges continued in one parameter: stability, folds, fold curves.
+
+    Parameters
+    ----------
+    parameter : str
+        ``--parameter``: Continued: act_i2, act_i1i3 (held activations) or a parameter name (`buccalmass params`).
+    over : str
+        ``--range``: LO,HI of the continued parameter [its unit], e.g. 0,1.
+    out : Path
+        ``--out``: Folder for continuation.json and continuation.png.
+    i2 : float
+        ``--i2``: I2 activation held (start value if continued) [-].
+    i1i3 : float
+        ``--i1i3``: I1/I3 activation held (start value if continued) [-].
+    second : str or None
+        ``--second``: Continue every fold in this second parameter too (fold curves).
+    second_range : str or None
+        ``--second-range``: LO,HI of the second parameter [its unit], e.g. 0,1.
+    step : float
+        ``--step``: Largest continuation step in (X [BML], parameter/scale) [-].
+    set_values : list of str or None
+        ``--set``: Change a parameter: NAME=VALUE (SI units).
+    """
     from ..analysis.continuation import ContinuationProblem, continuation_report, continue_equilibria, continue_fold
     from ..io import check_writable, write_json_and_figures
     from ..plotting.continuation import plot_continuation

@@ -8,9 +8,8 @@ import math
 from pathlib import Path
 from typing import List, Optional
 
-import typer
-
-from ..cli import _compile_notice, _params, app
+from .common import compile_notice as _compile_notice
+from .common import parameters as _params
 from ..errors import InputError
 
 
@@ -41,19 +40,41 @@ def _values(text: str) -> list[float]:
     return list(np.linspace(lo, hi, n))
 
 
-@app.command("cycle")
-def cycle_command(
-    controller: str = typer.Option(..., "--controller", help="A built-in controller (reduced-bite, reduced-swallow, boolean-bite, boolean-swallow, boolean-reject) or a TOML file."),
-    out: Path = typer.Option(..., "--out", help="Folder for cycle.json, cycle.png (and branch.json, branch.png with --continue)."),
-    load: Optional[str] = typer.Option(None, "--load", help="A load (seaweed or a TOML file; unbreakable), or a number: a static load F x g [N]."),
-    threshold: Optional[List[str]] = typer.Option(None, "--threshold", help="A comparator's threshold: NAME=VALUE [signal units] (repeatable)."),
-    continue_in: Optional[str] = typer.Option(None, "--continue", help="Continue the cycle (pseudo-arclength: through folds) in a comparator's threshold (its name) or 'load' [N]."),
-    values: Optional[str] = typer.Option(None, "--values", help="LO:HI:N: the --continue parameter's range, from LO to HI, in its unit (the comparator's signal unit; newtons for load); pseudo-arclength steps at most (HI-LO)/(N-1)."),
-    prc_samples: int = typer.Option(200, "--prc-samples", help="Number of phases at which the phase response curve is given [-]."),
-    rtol: float = typer.Option(1e-10, "--rtol", help="Relative tolerance of the integration [-], 1e-12 to 1e-6."),
-    set_values: Optional[List[str]] = typer.Option(None, "--set", help="Change a parameter: NAME=VALUE (SI units)."),
+def run(
+    *,
+    controller,
+    out,
+    load,
+    threshold,
+    continue_in,
+    values,
+    prc_samples,
+    rtol,
+    set_values,
 ) -> None:
-    """The closed-loop cycle: period, Floquet multipliers, phase response, response to load."""
+    """The closed-loop cycle: period, Floquet multipliers, phase response, response to load.
+
+    Parameters
+    ----------
+    controller : str
+        ``--controller``: A built-in controller (reduced-bite, reduced-swallow, boolean-bite, boolean-swallow, boolean-reject) or a TOML file.
+    out : Path
+        ``--out``: Folder for cycle.json, cycle.png (and branch.json, branch.png with --continue).
+    load : str or None
+        ``--load``: A load (seaweed or a TOML file; unbreakable), or a number: a static load F x g [N].
+    threshold : list of str or None
+        ``--threshold``: A comparator's threshold: NAME=VALUE [signal units] (repeatable).
+    continue_in : str or None
+        ``--continue``: Continue the cycle (pseudo-arclength: through folds) in a comparator's threshold (its name) or 'load' [N].
+    values : str or None
+        ``--values``: LO:HI:N: the --continue parameter's range, from LO to HI, in its unit (the comparator's signal unit; newtons for load); pseudo-arclength steps at most (HI-LO)/(N-1).
+    prc_samples : int
+        ``--prc-samples``: Number of phases at which the phase response curve is given [-].
+    rtol : float
+        ``--rtol``: Relative tolerance of the integration [-], 1e-12 to 1e-6.
+    set_values : list of str or None
+        ``--set``: Change a parameter: NAME=VALUE (SI units).
+    """
     from ..control.floquet import HybridLoop, continue_cycle, cycle_report, periodic_orbit
     from ..io import check_writable, write_json_and_figures
     from ..plotting.cycle import plot_branch, plot_cycle

@@ -74,7 +74,7 @@ def write_closed_loop(ds: xr.Dataset, out: Path, provenance: dict | None = None)
     list of pathlib.Path
         The files written (not counting sidecars).
     """
-    from ..provenance import sidecar_path
+    from ..io import sidecar_path
     from .run import event_table
 
     out = Path(out)

@@ -36,7 +36,9 @@ are refused with one line naming the minimum (too few samples inside a spike for
 its amplitude class to survive; measured, see the constant).  Without the
 interpolation a recording at 1 kHz would have each spike's peak searched in the
 samples only, and the spikes sorted by the height of whichever sample fell
-nearest the peak (often one on the rising edge).
+nearest the peak (often one on the rising edge).  Rounding up matters:
+at 1 kHz a peak search rounded down would cover the crossing sample only, which
+lies on the spike's rising edge, and spikes would be sorted by its height.
 
 Departures from the paper
 -------------------------

@@ -399,7 +399,7 @@ def write_recording(recording: Recording, path: str | Path, provenance: dict | N
     InputError
         For another suffix, or ``.mat`` without Neo installed.
     """
-    from ..provenance import atomic_path_with_sidecar
+    from ..io import atomic_path_with_sidecar
 
     path = Path(path)
     suffix = path.suffix.lower()
@@ -472,7 +472,7 @@ def synth_file(
         try:
             atomic_write_text(truth_path, truth_text)
         except BaseException:
-            from ..provenance import sidecar_path
+            from ..io import sidecar_path
 
             Path(out_path).unlink(missing_ok=True)  # both or neither
             sidecar_path(out_path).unlink(missing_ok=True)

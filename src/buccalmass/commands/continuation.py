@@ -6,6 +6,8 @@ from __future__ import annotations
 from pathlib import Path
 from typing import List, Optional
 
+import typer
+
 from .common import compile_notice as _compile_notice
 from .common import parameters as _params
 from ..errors import InputError

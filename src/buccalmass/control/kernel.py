@@ -34,8 +34,10 @@ from numba import njit
 
 from .. import dopri
 from ..dopri import C_J_OUT, C_NEED_K1, C_NFEV, C_PEAK, C_STEPS, C_T, first_sample, fresh_carry, integrate
-from ..dynamics import N_STATE, SAMPLE_COLUMNS, S_X, sample_row_into
+from ..dynamics import N_STATE, SAMPLE_COLUMNS, S_A_I1I3, S_A_I2, S_FM, S_V, S_X, _common_rates, activation_inputs, quasi_static_velocity_loaded, sample_row_into
+from ..hinge import protraction_weight
 from ..muscle import active_fraction
+from .loads import grasp_rate
 from ..status import CHATTERING, MAX_EVENTS, MAX_STEPS, NAMES, NOT_FINITE, OK, STALLED, STEP_TOO_SMALL
 from ..threads import run_ranges
 from .logic import (
@@ -44,7 +46,7 @@ from .logic import (
     S_GRASP,
     init_comparators,
     input_row,
-    loop_rates,
+    load_values,
     mechanics,
     motor_outputs,
     needs_mechanics,
@@ -81,10 +83,22 @@ LOOP_SAMPLE_COLUMNS = SAMPLE_COLUMNS + ("load_n",)
 @njit(cache=True)
 def _rates(t, y, args, out):
     """dy/dt of the closed-loop state in the form of :func:`buccalmass.dopri._step`'s rates
-    functions; ``args`` = (I2 [Hz], I1/I3 [Hz], grasp command [-], load kind, load
-    parameters, seaweed held, tau_g [s], parameter record) (:func:`logic.loop_rates`)."""
-    f2, f13, gcmd, load_kind, lp, attached, grasp_tau, p = args
-    loop_rates(t, y, f2, f13, gcmd, load_kind, lp, attached, grasp_tau, p, out)
+    functions; ``args`` = (u_I2, u_I1I3 [-] (eq 6a, of the motor outputs held), grasp command
+    [-], load kind, load parameters, seaweed held, tau_g [s], parameter record).
+
+    The arithmetic of :func:`buccalmass.control.logic.loop_rates` (the SciPy reference's rates)
+    without its two per-call costs: the inputs u of eq 6a are computed once per held interval
+    (they depend on the motor outputs only), and the rates are written into ``out`` directly
+    (no temporary array); the same numbers bit for bit (tests/test_control.py).
+    """
+    u_i2, u_i1i3, gcmd, load_kind, lp, attached, grasp_tau, p = args
+    l_p, l_r, l_h = load_values(load_kind, lp, t, min(max(y[S_GRASP], 0.0), 1.0), attached)
+    a0 = p.activation_offset
+    v = quasi_static_velocity_loaded(y[S_X], active_fraction(y[S_A_I2], a0), active_fraction(y[S_A_I1I3], a0), y[S_FM], l_p, l_r, l_h, p)
+    out[S_X] = v
+    out[S_V] = 0.0
+    _common_rates(y, v, protraction_weight(v, 0.0), u_i2, u_i1i3, p, out)
+    out[S_GRASP] = grasp_rate(y[S_GRASP], gcmd, grasp_tau)
 
 
 @njit(cache=True)
@@ -213,8 +227,9 @@ def _member(p, y0, thr_on, thr_off, controller, t_out, atol, limits, states_out,
             t_end = duration
             if row + 1 < input_times.size and input_times[row + 1] < duration:
                 t_end = input_times[row + 1]
+            u_i2, u_i1i3 = activation_inputs(f2, f13, p)
             gargs = (sig_g, comp_signal, comp_arg, comp_sign, thr_on, thr_off, comp_state, last_change, mech, load_kind, lp, attached, p)
-            code = integrate(_rates, (f2, f13, gcmd, load_kind, lp, attached, grasp_tau, p), _comparators, gargs, y, k, ys, yn, r5, ye,
+            code = integrate(_rates, (u_i2, u_i1i3, gcmd, load_kind, lp, attached, grasp_tau, p), _comparators, gargs, y, k, ys, yn, r5, ye,
                              n, n, n, carry, t_end, t_out, p, summary_only, states_out, -1, -1, 0.0, -1, rtol, atol, max_steps,
                              math.inf)
             t = carry[C_T]

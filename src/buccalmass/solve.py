@@ -242,23 +242,37 @@ def _problem(stimuli, param_list, form, solver, tolerances, save, duration, prog
     elif not isinstance(tolerances, Tolerances):
         raise InputError(f"tolerances must be a Tolerances, got {type(tolerances).__name__}")
     duration = run_duration(stimuli, duration, save.dt)
-    P = record_array(param_list)
+    # one parameter set: its own one-record array (Parameters.row), read only by the solvers
+    P = param_list[0].row.view(np.recarray) if n_p == 1 else record_array(param_list)
     y0 = initial_states(P)
     if n_p == 1 and n > 1:
         P = np.repeat(P, n).view(np.recarray)
         y0 = np.repeat(y0, n, axis=0)
     edges, f_i2, f_i1i3, n_seg = _segments(stimuli, duration, n)
-    return Problem(form, P, np.ascontiguousarray(y0), edges, f_i2, f_i1i3, n_seg, output_grid(duration, save.dt),
+    return Problem(form, P, np.ascontiguousarray(y0), edges, f_i2, f_i1i3, n_seg, _output_grid(float(duration), float(save.dt)),
                    float(save.dt), tolerances, bool(save.summary_only), progress)
+
+
+@functools.lru_cache(maxsize=16)
+def _output_grid(duration: float, dt: float) -> np.ndarray:
+    """:func:`output_grid`, kept per (duration [s], dt [s]): the solvers only read it, and a
+    caller's copy is made where the grid is returned (:func:`_assemble`)."""
+    return output_grid(duration, dt)
 
 
 def _segments(stimuli, duration: float, n: int):
     """Segment boundaries [s] (padded with the duration) and frequencies [Hz] per member."""
     cuts = []
+    ends = np.array([0.0, duration])
     for s in stimuli:
+        # the breakpoints strictly inside (0, duration): sorted and distinct (Stimulus checks it)
         interior = s.time_s[(s.time_s > 0) & (s.time_s < duration)]
-        e = np.union1d([0.0, duration], interior)
+        e = np.concatenate((ends[:1], interior, ends[1:]))
         cuts.append((e, *s.frequencies_at(e[:-1])))
+    if len(cuts) == 1:  # one stimulus: its own arrays, no padding
+        e, a, b = cuts[0]
+        one = (e[None, :], a[None, :], b[None, :], np.array([e.size - 1], dtype=np.int64))
+        return tuple(np.repeat(v, n, 0) for v in one) if n > 1 else one
     m = max(e.size for e, _, _ in cuts)
     edges = np.full((len(cuts), m), duration)
     f_i2 = np.zeros((len(cuts), m - 1))
@@ -266,8 +280,6 @@ def _segments(stimuli, duration: float, n: int):
     n_seg = np.empty(len(cuts), dtype=np.int64)
     for i, (e, a, b) in enumerate(cuts):
         edges[i, : e.size], f_i2[i, : a.size], f_i1i3[i, : b.size], n_seg[i] = e, a, b, e.size - 1
-    if len(cuts) == 1 and n > 1:
-        return np.repeat(edges, n, 0), np.repeat(f_i2, n, 0), np.repeat(f_i1i3, n, 0), np.repeat(n_seg, n)
     return edges, f_i2, f_i1i3, n_seg
 
 
@@ -343,11 +355,8 @@ def sample_summary(t, courses, P, n: int, quad: dict) -> dict:
     """The summary of :mod:`buccalmass.summary` per member: from the samples ``courses`` at
     times ``t`` [s] where there are samples, else the solver's quadratures ``quad`` (name ->
     per-member array; NaN where neither)."""
-    out = {name: np.full(n, np.nan) for name in
+    out = {name: np.array(quad[name], dtype=float) if name in quad else np.full(n, np.nan) for name in
            ("peak_protraction_bml", "peak_time_s", "i1i3_protraction_impulse_ns", "i1i3_active_impulse_ns", "i1i3_active_time_s")}
-    for name in out:
-        if name in quad:
-            out[name][:] = quad[name]
     if courses is not None:
         a0 = P["activation_offset"]
         for b in range(n):
@@ -374,7 +383,7 @@ def final_state_summary(y: np.ndarray, P) -> dict:
     """The schema's ``final_*`` of the final states ``y`` (members x at least N_STATE):
     displacement [BML], activations Act (eq 6c) [-], Maxwell force [N]."""
     a0 = np.asarray(P["activation_offset"])
-    act = lambda a: np.clip(a - a0, 0.0, 1.0)  # [1] eq 6c
+    act = lambda a: np.minimum(np.maximum(a - a0, 0.0), 1.0)  # [1] eq 6c (np.clip's value, without its dispatch)
     return {
         "final_x_bml": (y[:, S_X] - np.asarray(P["rest_position"])) / np.asarray(P["buccal_mass_length"]),
         "final_act_i2": act(y[:, S_A_I2]),
@@ -436,7 +445,7 @@ def _assemble(raw: RawSolution, problem: Problem, solver, stimuli, wanted=None) 
         return None, {}, summary
     if wanted is not None:
         courses = {k: v for k, v in courses.items() if k in wanted}
-    return problem.time, courses, summary
+    return problem.time.copy(), courses, summary
 
 
 def _varying_parameters(problem: Problem, param_list) -> dict:

@@ -20,6 +20,7 @@ error of state i is kept below ``rtol |y_i| + atol_scale * scale_i``, with
 
 from __future__ import annotations
 
+import functools
 import math
 import warnings
 from dataclasses import dataclass, replace
@@ -333,11 +334,12 @@ class DormandPrince:
         step = self.chunk if problem.progress is not None else n
         for lo in range(0, n, step):
             hi = min(n, lo + step)
-            run_ranges(
-                dopri.run_members, hi - lo, problem.P[lo:hi], problem.y0[lo:hi], problem.edges[lo:hi], problem.f_i2[lo:hi],
-                problem.f_i1i3[lo:hi], problem.n_seg[lo:hi], t_out, problem.tolerances.rtol, atol, self.max_steps, not full,
-                states[lo:hi] if full else states, works[lo:hi], carries[lo:hi],
-            )
+            cut = (lambda a: a) if hi - lo == n else (lambda a: a[lo:hi])  # noqa: E731  the whole batch: no views to make
+            args = (cut(problem.P), cut(problem.y0), cut(problem.edges), cut(problem.f_i2), cut(problem.f_i1i3), cut(problem.n_seg),
+                    t_out, problem.tolerances.rtol, atol, self.max_steps, not full, cut(states) if full else states, cut(works),
+                    cut(carries))
+            # one member: called here (no thread pool to ask for its size)
+            run_ranges(dopri.run_members, hi - lo, *args, threads=1 if hi - lo == 1 else None)
             if problem.progress is not None:
                 problem.progress(hi, n)
         return self._raw(problem, states if full else None, works, carries)
@@ -368,11 +370,8 @@ class DormandPrince:
 
     @staticmethod
     def _atol(problem: Problem) -> np.ndarray:
-        from .dynamics import N_STATE
-        from . import dopri
-
-        # the quadratures' scale is 1 N s (Q is error-controlled; Q_A, T_A are not)
-        return np.append(problem.tolerances.atol, problem.tolerances.atol_scale_value * np.ones(dopri.N_WORK - N_STATE))
+        """Absolute tolerances of the work vector (:data:`buccalmass.dopri.N_WORK`) [SI]."""
+        return _work_atol(problem.tolerances)
 
     def solve_with_events(self, problem: Problem, member: int, event: tuple[int, float, int], on_event, max_events: int = 1000):
         """Integrate one member, stopping at state events (the seam for closed-loop inputs, issue 14).
@@ -423,15 +422,27 @@ class DormandPrince:
         for b in np.flatnonzero(codes != dopri.OK):
             raw.status[b] = outcome.name(codes[b])
             raw.message[b] = outcome.message(codes[b], t=carries[b, dopri.C_T_FAIL], max_steps=self.max_steps)
+        # columns of fresh arrays (the carries and works are this call's own): no copies
         raw.quadratures = {
-            "peak_protraction_bml": carries[:, dopri.C_PEAK].copy(),
-            "peak_time_s": carries[:, dopri.C_PEAK_T].copy(),
-            "i1i3_protraction_impulse_ns": carries[:, dopri.C_PEAK_Q].copy(),
-            "i1i3_active_impulse_ns": works[:, 0, dopri.Q_ACTIVE].copy(),
-            "i1i3_active_time_s": works[:, 0, dopri.T_ACTIVE].copy(),
+            "peak_protraction_bml": carries[:, dopri.C_PEAK],
+            "peak_time_s": carries[:, dopri.C_PEAK_T],
+            "i1i3_protraction_impulse_ns": carries[:, dopri.C_PEAK_Q],
+            "i1i3_active_impulse_ns": works[:, 0, dopri.Q_ACTIVE],
+            "i1i3_active_time_s": works[:, 0, dopri.T_ACTIVE],
         }
-        raw.final_state = works[:, 0, :N_STATE].copy()  # where each run ended (also summary-only)
+        raw.final_state = works[:, 0, :N_STATE]  # where each run ended (also summary-only)
         return raw
+
+
+@functools.lru_cache(maxsize=16)
+def _work_atol(tolerances: Tolerances) -> np.ndarray:
+    """The compiled solver's absolute tolerances of its work vector [SI]: the states' and, for
+    the quadratures, a scale of 1 N s (Q is error-controlled; Q_A, T_A are not).  Kept per
+    tolerance (the kernel only reads it)."""
+    from .dynamics import N_STATE
+    from . import dopri
+
+    return np.append(tolerances.atol, tolerances.atol_scale_value * np.ones(dopri.N_WORK - N_STATE))
 
 
 def default_solver(form: str):

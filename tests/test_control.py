@@ -359,3 +359,18 @@ def test_presets_parse():
         load_controller("reduced-bite").thresholds(x_off=0.2)
     assert math.isinf(load_from_toml('[load]\nkind="seaweed"\nstrength_n="inf"\n', "x").strength_n)
     assert Comparator("c", "x_bml", "above", 0.1).hysteresis == 0.0
+
+
+def test_an_event_log_longer_than_the_first_pass_is_the_same_run(monkeypatch):
+    """Members whose log fills the first pass's rows are run again with room for all of it
+    (control.run._integrate_compiled): the same events, outcome and counts as with room at once."""
+    from buccalmass.control import run as loop_run
+
+    kw = dict(duration=10.0, thresholds={"x_on": [0.12, 0.14, 0.2]}, summary_only=False, output_interval=0.01)
+    whole = simulate_closed_loop("reduced-swallow", **kw)
+    monkeypatch.setattr(loop_run, "FIRST_EVENT_ROWS", 3)  # fewer than these runs log (measured: 6-9 changes in 10 s)
+    again = simulate_closed_loop("reduced-swallow", **kw)
+    assert int(whole.n_events.min()) > 3
+    for name in ("event_time_s", "event_value", "n_events", "steps", "peak_protraction_bml", "x_m", "grasp"):
+        np.testing.assert_array_equal(whole[name].values, again[name].values, err_msg=name)
+    assert list(whole.status.values) == list(again.status.values)

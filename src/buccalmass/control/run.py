@@ -20,12 +20,13 @@ from typing import TYPE_CHECKING, Literal, Mapping, Sequence
 import numpy as np
 
 from .. import status as outcome
-from ..dynamics import initial_state
+from ..dynamics import N_STATE, initial_state, initial_states
 from ..errors import InputError, SolverError
 from ..params import PARAMETER_NAMES, Parameters, record_array
 from ..schema import build_dataset
 from ..solvers import STATE_SCALE, DormandPrince, Tolerances
 from ..threads import run_ranges
+from ..status import MAX_EVENTS
 from .kernel import CONTROLLER_FIELDS, I_EVENTS, I_FINAL, I_GAP, I_LOCATED, I_NFEV, I_PEAK, I_STATUS, I_STEPS, I_T_FAIL, N_INFO, OK, STALLED, run_batch, sample_mechanics
 from .logic import N_LOOP_STATE, S_GRASP
 from .spec import CompiledController, Controller, Load, compile_controller, load_controller, load_load
@@ -66,20 +67,51 @@ def initial_loop_state(p) -> np.ndarray:
     return np.append(initial_state(p), 0.0)
 
 
+#: Event-log rows per member of the first pass of :func:`_integrate_compiled` (a 30-s swallow logs
+#: about 25 neuron changes); members that fill them are run again with the whole ``max_events``.
+FIRST_EVENT_ROWS = 256
+
+
 def _integrate_compiled(cc: CompiledController, P: np.ndarray, duration: float, t_out: np.ndarray, rtol: float, atol: np.ndarray,
                         max_steps: int, max_events: int, summary_only: bool):
-    """The one call of the compiled closed-loop kernel (:func:`buccalmass.control.kernel.run_batch`)."""
+    """The one call of the compiled closed-loop kernel (:func:`buccalmass.control.kernel.run_batch`).
+
+    The event log is sized to what the runs log, not to the limit: a first pass with
+    :data:`FIRST_EVENT_ROWS` rows per member, and the members that end there with
+    ``max_events`` (outcome MAX_EVENTS) again with ``max_events`` rows (a run is deterministic:
+    the same run, with room for its log).  At the limit of 4,096 rows, 1,000 members' logs
+    were 70 MB to allocate and fill, 7 % of a 30-s batch.
+    """
     n = P.shape[0]
-    Y0 = np.ascontiguousarray(np.stack([initial_loop_state(P[b]) for b in range(n)]))
+    Y0 = np.zeros((n, N_LOOP_STATE))  # initial_loop_state of every member, as arrays
+    Y0[:, :N_STATE] = initial_states(P)
     states = np.full((1 if summary_only else n, 1 if summary_only else t_out.size, N_LOOP_STATE), np.nan)
     drive = np.full((1 if summary_only else n, 1 if summary_only else t_out.size, 3), np.nan)
-    ev_t = np.full((n, max_events), np.nan)
-    ev_n = np.full((n, max_events), -1, dtype=np.int64)
-    ev_v = np.zeros((n, max_events), dtype=np.int8)
-    info = np.zeros((n, N_INFO))
     limits = (float(duration), float(rtol), int(max_steps), bool(summary_only))
-    run_ranges(run_batch, n, P, Y0, cc.thr_on, cc.thr_off, controller_arrays(cc), t_out, np.ascontiguousarray(atol, dtype=float), limits,
-               states, drive, ev_t, ev_n, ev_v, info)
+    arrays = controller_arrays(cc)
+    atol = np.ascontiguousarray(atol, dtype=float)
+
+    def run(rows, members, P, Y0, thr_on, thr_off, states, drive):
+        ev_t = np.full((members, rows), np.nan)
+        ev_n = np.full((members, rows), -1, dtype=np.int64)
+        ev_v = np.zeros((members, rows), dtype=np.int8)
+        info = np.zeros((members, N_INFO))
+        run_ranges(run_batch, members, P, Y0, thr_on, thr_off, arrays, t_out, atol, limits, states, drive, ev_t, ev_n, ev_v, info)
+        return ev_t, ev_n, ev_v, info
+
+    first = min(FIRST_EVENT_ROWS, max_events)
+    ev_t, ev_n, ev_v, info = run(first, n, P, Y0, cc.thr_on, cc.thr_off, states, drive)
+    again = np.flatnonzero((info[:, I_STATUS] == MAX_EVENTS) & (info[:, I_EVENTS] >= first)) if first < max_events else np.array([], int)
+    if again.size:
+        grow = lambda a, fill: np.concatenate((a, np.full((n, max_events - first), fill, dtype=a.dtype)), axis=1)  # noqa: E731
+        ev_t, ev_n, ev_v = grow(ev_t, np.nan), grow(ev_n, -1), grow(ev_v, 0)
+        sub = (lambda a: a) if summary_only else (lambda a: np.ascontiguousarray(a[again]))  # noqa: E731
+        s2, d2 = sub(states), sub(drive)
+        out = run(max_events, again.size, np.ascontiguousarray(P[again]).view(np.recarray), Y0[again],
+                  np.ascontiguousarray(cc.thr_on[again]), np.ascontiguousarray(cc.thr_off[again]), s2, d2)
+        ev_t[again], ev_n[again], ev_v[again], info[again] = out
+        if not summary_only:
+            states[again], drive[again] = s2, d2
     return states, drive, ev_t, ev_n, ev_v, info
 
 

@@ -17,7 +17,9 @@ Tasks (the public API both trees have):
   summary only: ``sims_per_s``;
 * ``one_bite``: one 8.5-s bite through ``simulate(..., save=SaveAt(summary_only=True))``
   against its compiled core (``dopri.run_members`` on the same arrays): ``simulate_ms``,
-  ``core_ms``, ``ratio``;
+  ``core_ms``, ``ratio``; and the same call returning the summary as arrays
+  (``output="arrays"``, no xarray Dataset), where the tree has it: ``arrays_ms``,
+  ``arrays_ratio``;
 * ``commands``: ``timing-map --grid 40``, the README's ``fit`` example, ``sensitivity
   sensitivity-hinge --n 256`` and ``reproduce``, each as one CLI call in the worker process:
   ``wall_s``, the members its solvers integrated and the time spent inside them (counted by
@@ -131,7 +133,14 @@ def task_one_bite(quick: bool) -> dict:
     repeats = 20 if quick else 60
     sim = _median(call, repeats)
     cor = _median(core, repeats)
-    return {"simulate_ms": 1e3 * sim, "core_ms": 1e3 * cor, "ratio": sim / cor}
+    out = {"simulate_ms": 1e3 * sim, "core_ms": 1e3 * cor, "ratio": sim / cor}
+    try:
+        arrays = lambda: simulate(stim, form="quasi-static", save=save, output="arrays")  # noqa: E731
+        arrays()
+    except TypeError:  # a tree without output=
+        return out
+    arr = _median(arrays, repeats)
+    return {**out, "arrays_ms": 1e3 * arr, "arrays_ratio": arr / cor}
 
 
 class _Counter:

@@ -293,6 +293,30 @@ def locate_zero(g, gargs, lo, g_lo, hi, g_hi, t, h, y, yn, k, r5, ye, n):
     try lands just across the zero and closes the bracket; without that, regula falsi closes it
     only from one side (bisection would need log2(h / tolerance) tries).  Why Illinois and not
     bisection: docs/numerics.md.  Inlined like :func:`_step`, for ``g``.
+
+    Parameters
+    ----------
+    g : function
+        Compiled switching function ``g(t, state, gargs)``.
+    gargs : tuple
+        Its arguments.
+    lo, hi : float
+        The bracket, fractions of the step [-].
+    g_lo, g_hi : float
+        g at ``lo`` (<= 0) and at ``hi`` (>= 0).
+    t, h : float
+        The step's start and size [s].
+    y, yn, k, r5 : numpy.ndarray
+        The step's start, end, stages and dense-output coefficients.
+    ye : numpy.ndarray
+        Scratch for the interpolated state (n).
+    n : int
+        Components interpolated.
+
+    Returns
+    -------
+    float
+        The fraction th of the step just past the zero [-].
     """
     if g_hi == 0.0:
         return hi
@@ -331,6 +355,20 @@ def level_crossing(t, ye, args):
     level) [component's unit] when the start lies strictly on the negative side of it
     (direction 0: either side), else -1 (no crossing in this direction from here); component
     < 0: -1 (no event).
+
+    Parameters
+    ----------
+    t : float
+        Time [s] (not used).
+    ye : numpy.ndarray
+        The state where g is evaluated.
+    args : tuple
+        (component, level [component's unit], direction, step's start state).
+
+    Returns
+    -------
+    float
+        The switching function's value [component's unit].
     """
     component, level, direction, y = args
     if component < 0:
@@ -385,6 +423,46 @@ def integrate(rates, rargs, g, gargs, y, k, ys, yn, r5, ye, n, n_err, n_h0, carr
     passed), MAX_STEPS, NOT_FINITE or STEP_TOO_SMALL; time, step size, controller memory and
     counters are kept in ``carry``.  Inlined (like :func:`_step`) so that ``rates`` and ``g``
     are bound when the caller compiles.
+
+    Parameters
+    ----------
+    rates, rargs : function, tuple
+        The right-hand side and its arguments.
+    g, gargs : function, tuple
+        The switching function and its arguments.
+    y, k, ys, yn, r5, ye : numpy.ndarray
+        Work vector, stages and scratch.
+    n, n_err, n_h0 : int
+        Components integrated, in the error norm, in the starting-step estimate.
+    carry : numpy.ndarray
+        The integrator's carried state (N_CARRY).
+    t_end : float
+        Where the held inputs end [s].
+    t_out : numpy.ndarray
+        Output times [s].
+    p : numpy.record
+        Parameter record.
+    summary_only : bool
+        No samples written.
+    states_out : numpy.ndarray
+        Samples (len(t_out) x components).
+    q_comp, ind_comp, ind_out : int
+        Component at the peak's time, indicator component, its accumulator (-1 none).
+    ind_level : float
+        The indicator's level.
+    rtol : float
+        Relative tolerance [-].
+    atol : numpy.ndarray
+        Absolute tolerances (n) [SI].
+    max_steps : int
+        Step limit.
+    t_pause : float
+        Pause after the step that passes it [s].
+
+    Returns
+    -------
+    int
+        The status (also in ``carry[C_STATUS]``).
     """
     t = carry[C_T]
     h = carry[C_H]
@@ -423,33 +501,8 @@ def integrate(rates, rargs, g, gargs, y, k, ys, yn, r5, ye, n, n_err, n_h0, carr
             continue
         if err <= 1.0:
             t_new = t_end if last else t + h
-            _dense_coefficients(h, k, r5, n)
-            th_event = 2.0
-            g1 = g(t_new, yn, gargs)
-            if g1 >= 0.0:
-                g0 = g(t, y, gargs)
-                # g0 = 0: the step starts on the zero (a comparator exactly at its threshold does not
-                # flip), located just after it; g0 > 0 (no caller's g does that): taken at the end
-                th_event = 1.0 if g0 > 0.0 else locate_zero(g, gargs, 0.0, g0, 1.0, g1, t, h, y, yn, k, r5, ye, n)
-            if th_event < 1.0:
-                # stop at the event: the samples up to it, the state from the dense output
-                t_event = t + th_event * h
-                _emit(t, h, t_event, False, y, yn, k, r5, t_out, p, summary_only, states_out, carry, q_comp)
-                for i in range(n):
-                    ys[i] = _dense(i, th_event, h, y, yn, k, r5)
-                if ind_out >= 0:
-                    ys[ind_out] = y[ind_out] + _indicator_time(0.0, th_event, y, ys, h, yn, k, r5, ye, n, ind_comp, ind_level)
-                for i in range(n):
-                    y[i] = ys[i]
-                t = t_event
-            else:
-                _emit(t, h, t_new, True, y, yn, k, r5, t_out, p, summary_only, states_out, carry, q_comp)
-                if ind_out >= 0:
-                    yn[ind_out] = y[ind_out] + _indicator_time(0.0, 1.0, y, yn, h, yn, k, r5, ye, n, ind_comp, ind_level)
-                for i in range(n):
-                    y[i] = yn[i]
-                    k[0, i] = k[6, i]
-                t = t_new
+            t, th_event = _accept(g, gargs, t, h, t_new, y, k, ys, yn, r5, ye, n, carry, t_out, p, summary_only, states_out, q_comp,
+                                  ind_comp, ind_level, ind_out)
             # after a clipped step (segment end, event) keep the unclipped step for the next one
             h, err_old = _accepted_step_size(h, h_try, err, err_old, reject, last or th_event <= 1.0)
             reject = False
@@ -468,19 +521,64 @@ def integrate(rates, rargs, g, gargs, y, k, ys, yn, r5, ye, n, n_err, n_h0, carr
         status = OK
     if status in (MAX_STEPS, NOT_FINITE, STEP_TOO_SMALL):
         carry[C_T_FAIL] = t
-    carry[C_T] = t
-    carry[C_H] = h
-    carry[C_ERR_OLD] = err_old
-    carry[C_REJECT] = 1.0 if reject else 0.0
-    carry[C_STEPS] = steps
-    carry[C_NFEV] = nfev
-    carry[C_STATUS] = status
+    carry[C_T], carry[C_H], carry[C_ERR_OLD], carry[C_REJECT] = t, h, err_old, 1.0 if reject else 0.0
+    carry[C_STEPS], carry[C_NFEV], carry[C_STATUS] = steps, nfev, status
     return status
+
+
+@njit(cache=True, inline="always")
+def _accept(g, gargs, t, h, t_new, y, k, ys, yn, r5, ye, n, carry, t_out, p, summary_only, states_out, q_comp, ind_comp, ind_level,
+            ind_out):
+    """An accepted step from ``t`` to ``t_new`` [s] (new state in ``yn``): locate the first zero of
+    ``g`` in it (an event), write the output samples up to the event or the step's end
+    (:func:`_emit`), accumulate the indicator time (component ``ind_out`` >= 0) and move ``y``
+    there (the state at the event from the dense output; at the step's end ``yn`` and its FSAL
+    stage).  Returns (the new time [s], the event's fraction th of the step: 2 none, 1 at its end).
+    Part of :func:`integrate`, inlined like it (for ``g``)."""
+    _dense_coefficients(h, k, r5, n)
+    th_event = 2.0
+    g1 = g(t_new, yn, gargs)
+    if g1 >= 0.0:
+        g0 = g(t, y, gargs)
+        # g0 = 0: the step starts on the zero (a comparator exactly at its threshold does not
+        # flip), located just after it; g0 > 0 (no caller's g does that): taken at the end
+        th_event = 1.0 if g0 > 0.0 else locate_zero(g, gargs, 0.0, g0, 1.0, g1, t, h, y, yn, k, r5, ye, n)
+    if th_event < 1.0:
+        # stop at the event: the samples up to it, the state from the dense output
+        t_event = t + th_event * h
+        _emit(t, h, t_event, False, y, yn, k, r5, t_out, p, summary_only, states_out, carry, q_comp)
+        for i in range(n):
+            ys[i] = _dense(i, th_event, h, y, yn, k, r5)
+        if ind_out >= 0:
+            ys[ind_out] = y[ind_out] + _indicator_time(0.0, th_event, y, ys, h, yn, k, r5, ye, n, ind_comp, ind_level)
+        for i in range(n):
+            y[i] = ys[i]
+        return t_event, th_event
+    _emit(t, h, t_new, True, y, yn, k, r5, t_out, p, summary_only, states_out, carry, q_comp)
+    if ind_out >= 0:
+        yn[ind_out] = y[ind_out] + _indicator_time(0.0, 1.0, y, yn, h, yn, k, r5, ye, n, ind_comp, ind_level)
+    for i in range(n):
+        y[i] = yn[i]
+        k[0, i] = k[6, i]
+    return t_new, th_event
 
 
 @njit(cache=True)
 def new_carry(work, y0):
-    """Fill ``work`` (2 x N_WORK) and return a carry for a run from state ``y0`` at t = 0."""
+    """Fill ``work`` and return a carry for a run from state ``y0`` at t = 0.
+
+    Parameters
+    ----------
+    work : numpy.ndarray
+        2 x N_WORK: the work vector and its FSAL stage, filled here.
+    y0 : numpy.ndarray
+        Initial state (N_STATE) [SI].
+
+    Returns
+    -------
+    numpy.ndarray
+        A fresh carry (:func:`fresh_carry`).
+    """
     for i in range(N_WORK):
         work[0, i] = y0[i] if i < N_STATE else 0.0
     return fresh_carry()
@@ -488,8 +586,14 @@ def new_carry(work, y0):
 
 @njit(cache=True)
 def fresh_carry():
-    """A carry (N_CARRY) for a run at t = 0: no step size yet (the starting step is estimated),
-    no samples written, the first stage to compute."""
+    """A carry for a run at t = 0: no step size yet (the starting step is estimated),
+    no samples written, the first stage to compute.
+
+    Returns
+    -------
+    numpy.ndarray
+        N_CARRY values, indices ``C_*``.
+    """
     carry = np.zeros(N_CARRY)
     carry[C_ERR_OLD] = 1e-4
     carry[C_NEED_K1] = 1.0
@@ -510,7 +614,23 @@ def _segment_at(t, edges, n_seg):
 
 @njit(cache=True)
 def first_sample(y, t_out, p, summary_only, states_out, carry):
-    """Output sample 0 (the initial state, components 0..states_out.shape[1]-1) and the peak tracker's start."""
+    """Output sample 0 (the initial state, components 0..states_out.shape[1]-1) and the peak tracker's start.
+
+    Parameters
+    ----------
+    y : numpy.ndarray
+        The initial work vector.
+    t_out : numpy.ndarray
+        Output times [s].
+    p : numpy.record
+        Parameter record.
+    summary_only : bool
+        No sample written.
+    states_out : numpy.ndarray
+        Samples.
+    carry : numpy.ndarray
+        The carry, whose peak tracker and output index are set.
+    """
     if not summary_only:
         for i in range(states_out.shape[1]):
             states_out[0, i] = y[i]
@@ -531,7 +651,39 @@ def advance(p, work, carry, edges, f_i2, f_i1i3, n_seg, t_out, rtol, atol, max_s
     times [s] (ascending, first 0); ``rtol`` [-], ``atol`` (N_WORK) absolute
     tolerances; ``event`` (component, level, direction), component < 0 for none;
     ``states_out`` (len(t_out) x N_STATE) the samples unless ``summary_only``.
-    Returns the status (also in ``carry[C_STATUS]``).  One :func:`integrate` per segment.
+    One :func:`integrate` per segment.
+
+    Parameters
+    ----------
+    p : numpy.record
+        Parameter record.
+    work, carry : numpy.ndarray
+        The integrator's state (:func:`new_carry`).
+    edges, f_i2, f_i1i3 : numpy.ndarray
+        Segment boundaries [s] and frequencies [Hz].
+    n_seg : int
+        Segments.
+    t_out : numpy.ndarray
+        Output times [s].
+    rtol : float
+        Relative tolerance [-].
+    atol : numpy.ndarray
+        Absolute tolerances (N_WORK) [SI].
+    max_steps : int
+        Step limit.
+    summary_only : bool
+        No samples.
+    t_pause : float
+        Pause time [s].
+    event : numpy.ndarray
+        (component, level, direction).
+    states_out : numpy.ndarray
+        Samples.
+
+    Returns
+    -------
+    int
+        The status (also in ``carry[C_STATUS]``).
     """
     y = work[0]
     k = np.empty((7, N_WORK))
@@ -566,7 +718,31 @@ def run_members(lo, hi, P, Y0, edges, f_i2, f_i1i3, n_seg, t_out, rtol, atol, ma
     """Integrate members ``lo <= b < hi`` to their ends; member b's samples in ``states[b]``
     (``states[0]`` scratch, never written, when ``summary_only``), final work vector and carry
     in ``works[b]``, ``carries[b]``.  The GIL is released: :func:`buccalmass.threads.run_ranges`
-    runs ranges of members in parallel threads."""
+    runs ranges of members in parallel threads.
+
+    Parameters
+    ----------
+    lo, hi : int
+        The members' range.
+    P : numpy.recarray
+        Parameter records (members).
+    Y0 : numpy.ndarray
+        Initial states (members x N_STATE) [SI].
+    edges, f_i2, f_i1i3, n_seg : numpy.ndarray
+        Per member: segment boundaries [s], frequencies [Hz], segments.
+    t_out : numpy.ndarray
+        Output times [s].
+    rtol : float
+        Relative tolerance [-].
+    atol : numpy.ndarray
+        Absolute tolerances (N_WORK) [SI].
+    max_steps : int
+        Step limit per member.
+    summary_only : bool
+        No samples.
+    states, works, carries : numpy.ndarray
+        Outputs per member.
+    """
     none = np.array([-1.0, 0.0, 0.0])
     for b in range(lo, hi):
         carry = new_carry(works[b], Y0[b])

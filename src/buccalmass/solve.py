@@ -322,10 +322,26 @@ def _time_courses(raw: RawSolution, problem: Problem, stimuli, derive: bool = Tr
 
 
 def state_courses(states: np.ndarray, derived: dict, P, i2_hz: np.ndarray, i1i3_hz: np.ndarray) -> dict:
-    """The schema's time courses (members x times) of the sampled states (members x times x
-    at least N_STATE), their derived outputs ``derived`` (:data:`~buccalmass.dynamics.SAMPLE_COLUMNS`
-    by name) and the stimulation frequencies [Hz] in force: the one place that names the
-    state's columns, for the open and the closed loop."""
+    """The schema's time courses of sampled states: the one place that names the state's columns.
+
+    For the open and the closed loop.
+
+    Parameters
+    ----------
+    states : numpy.ndarray
+        Sampled states (members x times x at least N_STATE) [SI].
+    derived : dict
+        Derived outputs by name (:data:`~buccalmass.dynamics.SAMPLE_COLUMNS`), members x times.
+    P : numpy.recarray
+        The members' parameter records.
+    i2_hz, i1i3_hz : numpy.ndarray
+        Stimulation frequencies in force at the samples (members x times) [Hz].
+
+    Returns
+    -------
+    dict
+        Time course name -> array (members x times), in the units of :mod:`buccalmass.schema`.
+    """
     x = states[:, :, S_X]
     courses = dict(derived)
     courses["x_m"] = x
@@ -352,9 +368,27 @@ def _summary(raw: RawSolution, problem: Problem, courses) -> dict:
 
 
 def sample_summary(t, courses, P, n: int, quad: dict) -> dict:
-    """The summary of :mod:`buccalmass.summary` per member: from the samples ``courses`` at
-    times ``t`` [s] where there are samples, else the solver's quadratures ``quad`` (name ->
-    per-member array; NaN where neither)."""
+    """The summary of :mod:`buccalmass.summary` per member, from the samples or the solver's quadratures.
+
+    Parameters
+    ----------
+    t : numpy.ndarray or None
+        Sample times [s]; None without samples.
+    courses : dict or None
+        Time courses by name (members x times; ``x_bml``, ``f_i1i3_n`` and, unless ``quad``
+        has the active impulse, ``a_i1i3``, ``f_i1i3_active_n``), or None.
+    P : numpy.recarray
+        The members' parameter records.
+    n : int
+        Number of members.
+    quad : dict
+        The solver's own summary quantities (name -> per-member array).
+
+    Returns
+    -------
+    dict
+        Summary name -> per-member array (NaN where neither samples nor quadratures give it).
+    """
     out = {name: np.array(quad[name], dtype=float) if name in quad else np.full(n, np.nan) for name in
            ("peak_protraction_bml", "peak_time_s", "i1i3_protraction_impulse_ns", "i1i3_active_impulse_ns", "i1i3_active_time_s")}
     if courses is not None:
@@ -380,8 +414,21 @@ def _final_state(raw: RawSolution, problem: Problem) -> dict:
 
 
 def final_state_summary(y: np.ndarray, P) -> dict:
-    """The schema's ``final_*`` of the final states ``y`` (members x at least N_STATE):
-    displacement [BML], activations Act (eq 6c) [-], Maxwell force [N]."""
+    """The schema's ``final_*`` of the final states.
+
+    Parameters
+    ----------
+    y : numpy.ndarray
+        Final states (members x at least N_STATE) [SI].
+    P : numpy.recarray
+        The members' parameter records.
+
+    Returns
+    -------
+    dict
+        ``final_x_bml`` [BML], ``final_act_i2``, ``final_act_i1i3`` (Act, eq 6c) [-],
+        ``final_maxwell_force_n`` [N], per member.
+    """
     a0 = np.asarray(P["activation_offset"])
     act = lambda a: np.minimum(np.maximum(a - a0, 0.0), 1.0)  # [1] eq 6c (np.clip's value, without its dispatch)
     return {

@@ -71,16 +71,39 @@ class Tolerances:
 
     @property
     def atol_scale_value(self) -> float:
-        """``atol_scale``, or ``rtol`` if it was not given [-]."""
+        """``atol_scale``, or ``rtol`` if it was not given.
+
+        Returns
+        -------
+        float
+            The scale of the absolute tolerances [-].
+        """
         return self.rtol if self.atol_scale is None else self.atol_scale
 
     @property
     def atol(self) -> np.ndarray:
-        """Absolute tolerances of the states [SI]."""
+        """Absolute tolerances of the states.
+
+        Returns
+        -------
+        numpy.ndarray
+            ``atol_scale_value * STATE_SCALE`` (N_STATE values) [SI].
+        """
         return self.atol_scale_value * STATE_SCALE
 
     def tighter(self, factor: float) -> "Tolerances":
-        """The same tolerances divided by ``factor`` (at least 1e-12)."""
+        """The same tolerances divided by ``factor`` (at least 1e-12).
+
+        Parameters
+        ----------
+        factor : float
+            How many times tighter [-].
+
+        Returns
+        -------
+        Tolerances
+            The tighter tolerances.
+        """
         scale = self.rtol if self.atol_scale is None else self.atol_scale
         return Tolerances(max(self.rtol / factor, TOLERANCE_BOUNDS[0]), max(scale / factor, TOLERANCE_BOUNDS[0]))
 
@@ -110,6 +133,13 @@ class Problem:
 
     @property
     def n(self) -> int:
+        """Number of members.
+
+        Returns
+        -------
+        int
+            Rows of ``y0``.
+        """
         return int(self.y0.shape[0])
 
 
@@ -316,6 +346,19 @@ class DormandPrince:
         self.max_steps, self.chunk = int(max_steps), max(1, int(chunk))
 
     def solve(self, problem: Problem) -> RawSolution:
+        """Integrate every member of ``problem``, members in parallel threads.
+
+        Parameters
+        ----------
+        problem : Problem
+            The members, their inputs and the output grid (quasi-static form).
+
+        Returns
+        -------
+        RawSolution
+            Samples (unless summary-only), outcomes, counts, the summary quadratures and the
+            final states.
+        """
         from .dynamics import N_STATE
         from . import dopri
         from .threads import run_ranges
@@ -382,7 +425,25 @@ class DormandPrince:
         time [s], the state and the current input description ``(edges, f_i2, f_i1i3)``
         and returns the input description to use from ``t`` on (it must cover
         [t, duration]) or None to stop watching; the integration restarts at ``t``
-        as at a breakpoint.  Returns (RawSolution of this member, list of event times [s]).
+        as at a breakpoint.
+
+        Parameters
+        ----------
+        problem : Problem
+            The members (quasi-static form).
+        member : int
+            Which member to integrate.
+        event : tuple
+            (state index, level [the state's unit], direction +1/-1/0).
+        on_event : callable
+            ``on_event(t, y, inputs)`` -> new input description or None.
+        max_events : int
+            Most events to act on.
+
+        Returns
+        -------
+        tuple
+            (RawSolution of this member, list of event times [s]).
         """
         from .dynamics import N_STATE
         from . import dopri
@@ -446,5 +507,16 @@ def _work_atol(tolerances: Tolerances) -> np.ndarray:
 
 
 def default_solver(form: str):
-    """The solver of a form: :class:`Radau` (full), :class:`DormandPrince` (quasi-static)."""
+    """The solver of a form.
+
+    Parameters
+    ----------
+    form : {"full", "quasi-static"}
+        The equation of motion.
+
+    Returns
+    -------
+    Radau or DormandPrince
+        :class:`Radau` for the full form, :class:`DormandPrince` for the quasi-static one.
+    """
     return Radau() if form == "full" else DormandPrince()

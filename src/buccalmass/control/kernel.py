@@ -281,7 +281,29 @@ def run_batch(lo, hi, P, Y0, THR_ON, THR_OFF, controller, t_out, atol, limits, s
     """:func:`_member` for rows ``lo <= b < hi`` of ``P`` (parameters), ``Y0`` (initial states),
     ``THR_ON``/``THR_OFF`` (thresholds) and the outputs; ``controller``, ``t_out``, ``atol``,
     ``limits`` shared (:func:`_member`).  The GIL is released (ranges of members in parallel
-    threads, :func:`buccalmass.threads.run_ranges`)."""
+    threads, :func:`buccalmass.threads.run_ranges`).
+
+    Parameters
+    ----------
+    lo, hi : int
+        The members' range.
+    P : numpy.recarray
+        Parameter records (members).
+    Y0 : numpy.ndarray
+        Initial states (members x N_LOOP_STATE) [SI].
+    THR_ON, THR_OFF : numpy.ndarray
+        Thresholds (members x comparators) [signal units].
+    controller : tuple
+        The controller's arrays (:data:`CONTROLLER_FIELDS`).
+    t_out : numpy.ndarray
+        Output times [s].
+    atol : numpy.ndarray
+        Absolute tolerances (N_LOOP_STATE) [SI].
+    limits : tuple
+        (duration [s], rtol [-], max_steps, summary_only).
+    states, drive, ev_t, ev_n, ev_v, info : numpy.ndarray
+        Outputs per member (:func:`_member`).
+    """
     summary_only = limits[3]
     for b in range(lo, hi):
         # summary_only as a run-time flag (as in dopri.run_members), not a literal per branch: one
@@ -314,7 +336,28 @@ def _mechanics_jobs(lo, hi, states, t_out, load_kind, lp, attached, P, out):
 def sample_mechanics(states, t_out, load_kind, lp, attached, P) -> dict[str, np.ndarray]:
     """Derived quantities at each sample of each member (members x samples each), by name:
     :data:`LOOP_SAMPLE_COLUMNS` (units in :mod:`buccalmass.schema`; in a stick zone f_hinge_n
-    is the reaction that holds the sphere against the muscles and the load)."""
+    is the reaction that holds the sphere against the muscles and the load).
+
+    Parameters
+    ----------
+    states : numpy.ndarray
+        Sampled closed-loop states (members x samples x N_LOOP_STATE) [SI].
+    t_out : numpy.ndarray
+        Sample times [s].
+    load_kind : int
+        The load's kind code.
+    lp : numpy.ndarray
+        The load's parameters.
+    attached : numpy.ndarray
+        Seaweed held (1) or not (0) at each sample (members x samples).
+    P : numpy.recarray
+        Parameter records (members).
+
+    Returns
+    -------
+    dict
+        Column name -> array (members x samples).
+    """
     out = np.empty((states.shape[0], states.shape[1], len(LOOP_SAMPLE_COLUMNS)))
     run_ranges(_mechanics_jobs, states.shape[0] * states.shape[1], states, t_out, load_kind, lp, attached, P, out)
     return {name: out[:, :, k] for k, name in enumerate(LOOP_SAMPLE_COLUMNS)}

@@ -63,7 +63,18 @@ def _as_load(load) -> Load | None:
 
 
 def initial_loop_state(p) -> np.ndarray:
-    """The model's resting state (:func:`buccalmass.dynamics.initial_state`) with the grasp open (g = 0)."""
+    """The model's resting state (:func:`buccalmass.dynamics.initial_state`) with the grasp open (g = 0).
+
+    Parameters
+    ----------
+    p : numpy.record
+        Parameter record.
+
+    Returns
+    -------
+    numpy.ndarray
+        (X [m], V [m/s], a_I2 [-], a_I1I3 [-], F_M [N], g [-]).
+    """
     return np.append(initial_state(p), 0.0)
 
 
@@ -116,8 +127,18 @@ def _integrate_compiled(cc: CompiledController, P: np.ndarray, duration: float, 
 
 
 def controller_arrays(cc: CompiledController) -> tuple:
-    """The compiled controller's arrays as the kernel takes them, by name
-    (:data:`buccalmass.control.kernel.CONTROLLER_FIELDS`), scalars typed once (int, float)."""
+    """The compiled controller's arrays as the kernel takes them, scalars typed once (int, float).
+
+    Parameters
+    ----------
+    cc : CompiledController
+        The compiled controller and load.
+
+    Returns
+    -------
+    tuple
+        Its fields in the order of :data:`buccalmass.control.kernel.CONTROLLER_FIELDS`.
+    """
     values = {name: getattr(cc, name) for name in CONTROLLER_FIELDS}
     values["load_kind"], values["load_neuron"] = int(values["load_kind"]), int(values["load_neuron"])
     values["grasp_tau"], values["stall_time"] = float(values["grasp_tau"]), float(values["stall_time"])
@@ -128,7 +149,36 @@ def simulate_input(loop, params, *, form, solver, tolerances, save, duration, on
     """``buccalmass.solve.simulate(loop, params, ...)`` for a closed-loop input (a
     :class:`~buccalmass.control.spec.Controller` or :class:`~buccalmass.control.spec.ClosedLoop`):
     the same arguments, handed over the same way (tolerances with their ``atol_scale``, the
-    step limit of a :class:`~buccalmass.solvers.DormandPrince` solver, the output spacing)."""
+    step limit of a :class:`~buccalmass.solvers.DormandPrince` solver, the output spacing).
+
+    Parameters
+    ----------
+    loop : Controller or ClosedLoop
+        The controller (with its load and thresholds).
+    params : Parameters or sequence of Parameters or None
+        Model parameters.
+    form : str
+        Must be ``"quasi-static"``.
+    solver : DormandPrince or None
+        Its ``max_steps`` is the step limit.
+    tolerances : Tolerances or None
+        rtol [-] and atol_scale [-].
+    save : SaveAt
+        Output spacing [s] or summary only.
+    duration : float
+        Length of the run [s].
+    on_failure : {"raise", "status"}
+        What a failed member does.
+    progress : callable or None
+        ``progress(done, total)``, called once at the end.
+    output : str
+        Must be ``"dataset"``.
+
+    Returns
+    -------
+    xarray.Dataset
+        As :func:`simulate_closed_loop`.
+    """
     from .spec import ClosedLoop
 
     loop = loop if isinstance(loop, ClosedLoop) else ClosedLoop(loop)
@@ -330,7 +380,18 @@ def _unit(signal: str) -> str:
 
 
 def event_table(ds: xr.Dataset):
-    """The event log of a single run as a DataFrame (``time_s, neuron, value``)."""
+    """The event log of a single run as a DataFrame.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        A closed-loop run of one member.
+
+    Returns
+    -------
+    pandas.DataFrame
+        Columns ``time_s`` [s], ``neuron``, ``value`` (0/1), one row per logged change.
+    """
     import pandas as pd
 
     if "member" in ds.dims:
@@ -353,6 +414,18 @@ def replay_stimulus(run: xr.Dataset, controller: Controller | str):
     same drive open loop, e.g. in the full inertial form, which the closed loop does not
     integrate (docs/control.md); the grasp command and any load are not part of an open-loop
     stimulus and are dropped.
+
+    Parameters
+    ----------
+    run : xarray.Dataset
+        A closed-loop run of ``controller``.
+    controller : Controller or str
+        The controller (a built-in name or a TOML path).
+
+    Returns
+    -------
+    Stimulus or list of Stimulus
+        The motor output [Hz] from each event on; one per member for a batch.
     """
     from ..stimulus import Stimulus
 

@@ -249,6 +249,12 @@ def _emit(t, h, t_new, at_end, y, yn, k, r5, t_out, p, summary_only, states_out,
     rest = p.rest_position
     n_save = states_out.shape[1]
     j = int(carry[C_J_OUT])
+    if summary_only and _below_peak(h, y, yn, k, r5, rest, bml, carry[C_PEAK]):
+        # no sample of this step can raise the peak or move its time: only the index moves
+        while j < t_out.size and t_out[j] <= t_new:
+            j += 1
+        carry[C_J_OUT] = j
+        return
     while j < t_out.size and t_out[j] <= t_new:
         tj = t_out[j]
         th = (tj - t) / h
@@ -275,6 +281,26 @@ def _emit(t, h, t_new, at_end, y, yn, k, r5, t_out, p, summary_only, states_out,
                 carry[C_PEAK_Q] = q if not math.isnan(q) else _dense(q_comp, th, h, y, yn, k, r5)
         j += 1
     carry[C_J_OUT] = j
+
+
+@njit(cache=True)
+def _below_peak(h, y, yn, k, r5, rest, bml, peak):
+    """Whether X stays below the peak so far, ``peak`` [BML], over the whole step (dense output).
+
+    X(th) of the continuous extension (:func:`_dense`) is y + th (d + (1 - th) (b + th (c + (1 -
+    th) r5))) with th and 1 - th in [0, 1], so it is at most y + |d| + |b| + |c| + |r5|; with a
+    margin of 1e-9 of that sum's scale for rounding, a step whose bound is below ``peak`` has no
+    sample above the peak, hence none that moves the peak time either (the peak time's sample is
+    within :data:`buccalmass.summary.PEAK_TOLERANCE_BML` of the peak): a summary-only run skips its
+    samples with the same results bit for bit (a sampled run, which does not skip, gives the same
+    peak, peak time and quadratures: tests/test_solve.py).
+    """
+    d = yn[S_X] - y[S_X]
+    b = h * k[0, S_X] - d
+    c = d - h * k[6, S_X] - b
+    spread = abs(d) + abs(b) + abs(c) + abs(r5[S_X])
+    top = y[S_X] + spread + 1e-9 * (abs(y[S_X]) + spread + abs(rest))
+    return (top - rest) / bml < peak - 1e-12
 
 
 @njit(cache=True, inline="always")

@@ -242,8 +242,10 @@ def _problem(stimuli, param_list, form, solver, tolerances, save, duration, prog
     elif not isinstance(tolerances, Tolerances):
         raise InputError(f"tolerances must be a Tolerances, got {type(tolerances).__name__}")
     duration = run_duration(stimuli, duration, save.dt)
-    # one parameter set: its own one-record array (Parameters.row), read only by the solvers
-    P = param_list[0].row.view(np.recarray) if n_p == 1 else record_array(param_list)
+    # one parameter set: its own one-record array (Parameters.row, read only by the solvers) where it
+    # has one (the sweeps' members are built without it, sweeps.members.build_parameters)
+    row = getattr(param_list[0], "row", None) if n_p == 1 else None
+    P = row.view(np.recarray) if row is not None else record_array(param_list)
     y0 = initial_states(P)
     if n_p == 1 and n > 1:
         P = np.repeat(P, n).view(np.recarray)

@@ -131,25 +131,6 @@ def build_arrays(courses: Mapping[str, np.ndarray], summary: Mapping[str, np.nda
     events), names in :data:`EVENT_LOG`.  The one place that orders and types the outputs:
     :func:`build_dataset` wraps these arrays, and code that must not import xarray (a sweep's
     workers, a CSV writer) takes them as they are.
-
-    Parameters
-    ----------
-    courses : mapping
-        Time course name -> array (members x times), in the schema's units.
-    summary : mapping
-        Summary name -> array (members).
-    events : mapping, optional
-        Event log name -> array (members x events).
-
-    Returns
-    -------
-    dict
-        ``{name: numpy.ndarray}`` in the schema's order and dtypes.
-
-    Raises
-    ------
-    KeyError
-        A name that is not in the schema.
     """
     events = events or {}
     unknown = (sorted(set(courses) - {v.name for v in _COURSES}) + sorted(set(summary) - {v.name for v in _SUMMARIES})
@@ -193,12 +174,6 @@ def build_dataset(
         Event log name → array (members x events); names in :data:`EVENT_LOG` (closed loop).
     coords : mapping, optional
         Further coordinates (name → (dims, values, attributes)), e.g. the controller's ``neuron``.
-
-    Returns
-    -------
-    xarray.Dataset
-        The variables with their units and descriptions as attributes; dimensions ``member``
-        (unless ``single``), ``time`` (unless ``time`` is None), ``event`` (with ``events``).
     """
     import xarray as xr  # here, not at import: the sweep command's process never builds a Dataset
 

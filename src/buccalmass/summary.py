@@ -43,45 +43,15 @@ SUMMARY_UNITS = {
 
 @njit(cache=True, inline="always")
 def moves_peak_time(x_bml: float, anchor_bml: float) -> bool:
-    """The plateau rule: does a sample at ``x_bml`` move the peak time set by the sample at ``anchor_bml``?
-
-    The one definition; the compiled integrator (:mod:`buccalmass.dopri`) calls it on every
-    output sample it interpolates.
-
-    Parameters
-    ----------
-    x_bml : float
-        The new sample's displacement from rest [BML].
-    anchor_bml : float
-        The displacement of the sample that set the peak time [BML].
-
-    Returns
-    -------
-    bool
-        True if ``x_bml`` lies more than :data:`PEAK_TOLERANCE_BML` above ``anchor_bml``.
-    """
+    """The plateau rule: does a sample at ``x_bml`` [BML] move the peak time set by the
+    sample at ``anchor_bml`` [BML]?  The one definition; the compiled integrator
+    (:mod:`buccalmass.dopri`) calls it on every output sample it interpolates."""
     return x_bml > anchor_bml + PEAK_TOLERANCE_BML
 
 
 @njit(cache=True)
 def protraction_summary(t, x_bml, f_i1i3):
-    """Peak, peak time and I1/I3's impulse up to it, of sampled arrays.
-
-    Parameters
-    ----------
-    t : numpy.ndarray
-        Sample times [s], ascending.
-    x_bml : numpy.ndarray
-        Displacement from rest at ``t`` [BML].
-    f_i1i3 : numpy.ndarray
-        I1/I3's axial force on the sphere at ``t`` [N].
-
-    Returns
-    -------
-    tuple of float
-        (peak [BML], peak time [s] by the plateau rule :func:`moves_peak_time`, impulse of
-        ``f_i1i3`` from 0 to the peak time [N s], trapezoidal rule).
-    """
+    """(peak [BML], peak time [s], I1/I3 impulse up to the peak time [N s]) of sampled arrays."""
     k = 0
     peak = x_bml[0]
     for i in range(1, t.size):
@@ -105,20 +75,6 @@ def active_summary(t, a_above_offset, f_i1i3_active) -> tuple[float, float]:
     on or off the active part of the interval is found by linear interpolation of
     a - a_0.  The compiled integrator computes the same two quantities along its
     steps (:mod:`buccalmass.dopri`).
-
-    Parameters
-    ----------
-    t : numpy.ndarray
-        Sample times [s], ascending.
-    a_above_offset : numpy.ndarray
-        a_I1I3 - a_0 at ``t`` [-].
-    f_i1i3_active : numpy.ndarray
-        The active part of I1/I3's axial force at ``t`` [N].
-
-    Returns
-    -------
-    tuple of float
-        (active impulse [N s], time I1/I3 is active [s]).
     """
     g = np.asarray(a_above_offset, dtype=float)
     dt = np.diff(t)
@@ -134,16 +90,5 @@ def active_summary(t, a_above_offset, f_i1i3_active) -> tuple[float, float]:
 
 
 def i1i3_protracts(impulse: float) -> bool:
-    """Whether an I1/I3 impulse counts as assisting protraction.
-
-    Parameters
-    ----------
-    impulse : float
-        I1/I3's impulse on the sphere up to the peak time [N s].
-
-    Returns
-    -------
-    bool
-        True if ``impulse`` > 1e-12 N s (a run without I1/I3 force does not protract).
-    """
+    """Whether an I1/I3 impulse [N s] counts as assisting protraction."""
     return bool(impulse > 1e-12)

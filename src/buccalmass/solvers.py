@@ -20,6 +20,7 @@ error of state i is kept below ``rtol |y_i| + atol_scale * scale_i``, with
 
 from __future__ import annotations
 
+import functools
 import math
 import warnings
 from dataclasses import dataclass, replace
@@ -70,16 +71,39 @@ class Tolerances:
 
     @property
     def atol_scale_value(self) -> float:
-        """``atol_scale``, or ``rtol`` if it was not given [-]."""
+        """``atol_scale``, or ``rtol`` if it was not given.
+
+        Returns
+        -------
+        float
+            The scale of the absolute tolerances [-].
+        """
         return self.rtol if self.atol_scale is None else self.atol_scale
 
     @property
     def atol(self) -> np.ndarray:
-        """Absolute tolerances of the states [SI]."""
+        """Absolute tolerances of the states.
+
+        Returns
+        -------
+        numpy.ndarray
+            ``atol_scale_value * STATE_SCALE`` (N_STATE values) [SI].
+        """
         return self.atol_scale_value * STATE_SCALE
 
     def tighter(self, factor: float) -> "Tolerances":
-        """The same tolerances divided by ``factor`` (at least 1e-12)."""
+        """The same tolerances divided by ``factor`` (at least 1e-12).
+
+        Parameters
+        ----------
+        factor : float
+            How many times tighter [-].
+
+        Returns
+        -------
+        Tolerances
+            The tighter tolerances.
+        """
         scale = self.rtol if self.atol_scale is None else self.atol_scale
         return Tolerances(max(self.rtol / factor, TOLERANCE_BOUNDS[0]), max(scale / factor, TOLERANCE_BOUNDS[0]))
 
@@ -109,6 +133,13 @@ class Problem:
 
     @property
     def n(self) -> int:
+        """Number of members.
+
+        Returns
+        -------
+        int
+            Rows of ``y0``.
+        """
         return int(self.y0.shape[0])
 
 
@@ -315,6 +346,19 @@ class DormandPrince:
         self.max_steps, self.chunk = int(max_steps), max(1, int(chunk))
 
     def solve(self, problem: Problem) -> RawSolution:
+        """Integrate every member of ``problem``, members in parallel threads.
+
+        Parameters
+        ----------
+        problem : Problem
+            The members, their inputs and the output grid (quasi-static form).
+
+        Returns
+        -------
+        RawSolution
+            Samples (unless summary-only), outcomes, counts, the summary quadratures and the
+            final states.
+        """
         from .dynamics import N_STATE
         from . import dopri
         from .threads import run_ranges
@@ -333,11 +377,12 @@ class DormandPrince:
         step = self.chunk if problem.progress is not None else n
         for lo in range(0, n, step):
             hi = min(n, lo + step)
-            run_ranges(
-                dopri.run_members, hi - lo, problem.P[lo:hi], problem.y0[lo:hi], problem.edges[lo:hi], problem.f_i2[lo:hi],
-                problem.f_i1i3[lo:hi], problem.n_seg[lo:hi], t_out, problem.tolerances.rtol, atol, self.max_steps, not full,
-                states[lo:hi] if full else states, works[lo:hi], carries[lo:hi],
-            )
+            cut = (lambda a: a) if hi - lo == n else (lambda a: a[lo:hi])  # noqa: E731  the whole batch: no views to make
+            args = (cut(problem.P), cut(problem.y0), cut(problem.edges), cut(problem.f_i2), cut(problem.f_i1i3), cut(problem.n_seg),
+                    t_out, problem.tolerances.rtol, atol, self.max_steps, not full, cut(states) if full else states, cut(works),
+                    cut(carries))
+            # one member: called here (no thread pool to ask for its size)
+            run_ranges(dopri.run_members, hi - lo, *args, threads=1 if hi - lo == 1 else None)
             if problem.progress is not None:
                 problem.progress(hi, n)
         return self._raw(problem, states if full else None, works, carries)
@@ -368,11 +413,8 @@ class DormandPrince:
 
     @staticmethod
     def _atol(problem: Problem) -> np.ndarray:
-        from .dynamics import N_STATE
-        from . import dopri
-
-        # the quadratures' scale is 1 N s (Q is error-controlled; Q_A, T_A are not)
-        return np.append(problem.tolerances.atol, problem.tolerances.atol_scale_value * np.ones(dopri.N_WORK - N_STATE))
+        """Absolute tolerances of the work vector (:data:`buccalmass.dopri.N_WORK`) [SI]."""
+        return _work_atol(problem.tolerances)
 
     def solve_with_events(self, problem: Problem, member: int, event: tuple[int, float, int], on_event, max_events: int = 1000):
         """Integrate one member, stopping at state events (the seam for closed-loop inputs).
@@ -383,7 +425,25 @@ class DormandPrince:
         time [s], the state and the current input description ``(edges, f_i2, f_i1i3)``
         and returns the input description to use from ``t`` on (it must cover
         [t, duration]) or None to stop watching; the integration restarts at ``t``
-        as at a breakpoint.  Returns (RawSolution of this member, list of event times [s]).
+        as at a breakpoint.
+
+        Parameters
+        ----------
+        problem : Problem
+            The members (quasi-static form).
+        member : int
+            Which member to integrate.
+        event : tuple
+            (state index, level [the state's unit], direction +1/-1/0).
+        on_event : callable
+            ``on_event(t, y, inputs)`` -> new input description or None.
+        max_events : int
+            Most events to act on.
+
+        Returns
+        -------
+        tuple
+            (RawSolution of this member, list of event times [s]).
         """
         from .dynamics import N_STATE
         from . import dopri
@@ -423,17 +483,40 @@ class DormandPrince:
         for b in np.flatnonzero(codes != dopri.OK):
             raw.status[b] = outcome.name(codes[b])
             raw.message[b] = outcome.message(codes[b], t=carries[b, dopri.C_T_FAIL], max_steps=self.max_steps)
+        # columns of fresh arrays (the carries and works are this call's own): no copies
         raw.quadratures = {
-            "peak_protraction_bml": carries[:, dopri.C_PEAK].copy(),
-            "peak_time_s": carries[:, dopri.C_PEAK_T].copy(),
-            "i1i3_protraction_impulse_ns": carries[:, dopri.C_PEAK_Q].copy(),
-            "i1i3_active_impulse_ns": works[:, 0, dopri.Q_ACTIVE].copy(),
-            "i1i3_active_time_s": works[:, 0, dopri.T_ACTIVE].copy(),
+            "peak_protraction_bml": carries[:, dopri.C_PEAK],
+            "peak_time_s": carries[:, dopri.C_PEAK_T],
+            "i1i3_protraction_impulse_ns": carries[:, dopri.C_PEAK_Q],
+            "i1i3_active_impulse_ns": works[:, 0, dopri.Q_ACTIVE],
+            "i1i3_active_time_s": works[:, 0, dopri.T_ACTIVE],
         }
-        raw.final_state = works[:, 0, :N_STATE].copy()  # where each run ended (also summary-only)
+        raw.final_state = works[:, 0, :N_STATE]  # where each run ended (also summary-only)
         return raw
 
 
+@functools.lru_cache(maxsize=16)
+def _work_atol(tolerances: Tolerances) -> np.ndarray:
+    """The compiled solver's absolute tolerances of its work vector [SI]: the states' and, for
+    the quadratures, a scale of 1 N s (Q is error-controlled; Q_A, T_A are not).  Kept per
+    tolerance (the kernel only reads it)."""
+    from .dynamics import N_STATE
+    from . import dopri
+
+    return np.append(tolerances.atol, tolerances.atol_scale_value * np.ones(dopri.N_WORK - N_STATE))
+
+
 def default_solver(form: str):
-    """The solver of a form: :class:`Radau` (full), :class:`DormandPrince` (quasi-static)."""
+    """The solver of a form.
+
+    Parameters
+    ----------
+    form : {"full", "quasi-static"}
+        The equation of motion.
+
+    Returns
+    -------
+    Radau or DormandPrince
+        :class:`Radau` for the full form, :class:`DormandPrince` for the quasi-static one.
+    """
     return Radau() if form == "full" else DormandPrince()

@@ -150,7 +150,7 @@ def _rates(t, y, args, out):
     out[T_ACTIVE] = 0.0  # accumulated per step from the dense output (_indicator_time)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)  # a call (LLVM inlines it), not numba-IR inlining: one copy to type and lower, not one per caller
 def _dense(i, th, h, y, yn, k, r5):
     """Component i of the continuous extension at t + th h (Hairer et al., CONTD5)."""
     th1 = 1.0 - th
@@ -344,7 +344,7 @@ def level_crossing(t, ye, args):
     return s * (ye[component] - level)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _indicator_time(lo, hi, y, ys, h, yn, k, r5, ye, n, component, level):
     """Time [s] within (t + lo h, t + hi h] of a step where y[component] > level, ``y`` the
     state at lo = 0 and ``ys`` at ``hi`` (the whole step, none of it, or the part after/before
@@ -434,7 +434,8 @@ def integrate(rates, rargs, g, gargs, y, k, ys, yn, r5, ye, n, n_err, n_h0, carr
             if th_event < 1.0:
                 # stop at the event: the samples up to it, the state from the dense output
                 t_event = t + th_event * h
-                _emit(t, h, t_event, False, y, yn, k, r5, t_out, p, summary_only, states_out, carry, q_comp)
+                # at_end as a run-time bool (False here, True below), not a literal: one compiled _emit
+                _emit(t, h, t_event, th_event >= 1.0, y, yn, k, r5, t_out, p, summary_only, states_out, carry, q_comp)
                 for i in range(n):
                     ys[i] = _dense(i, th_event, h, y, yn, k, r5)
                 if ind_out >= 0:
@@ -443,7 +444,7 @@ def integrate(rates, rargs, g, gargs, y, k, ys, yn, r5, ye, n, n_err, n_h0, carr
                     y[i] = ys[i]
                 t = t_event
             else:
-                _emit(t, h, t_new, True, y, yn, k, r5, t_out, p, summary_only, states_out, carry, q_comp)
+                _emit(t, h, t_new, th_event >= 1.0, y, yn, k, r5, t_out, p, summary_only, states_out, carry, q_comp)
                 if ind_out >= 0:
                     yn[ind_out] = y[ind_out] + _indicator_time(0.0, 1.0, y, yn, h, yn, k, r5, ye, n, ind_comp, ind_level)
                 for i in range(n):

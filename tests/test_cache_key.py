@@ -41,3 +41,44 @@ def test_editing_an_engine_module_or_the_table_changes_the_key(tmp_path):
         _edit(pkg / rel)
         keys.add(buccalmass.source_hash(pkg))
     assert len(keys) == 5
+
+
+_COMPILES = (
+    "import sys\n"
+    "from numba.core import event\n"
+    "import buccalmass\n"
+    "from buccalmass import muscle\n"
+    "with event.install_recorder('numba:compile') as rec:\n"
+    "    muscle.active_fraction(0.5, 0.1)\n"
+    "print(sum(1 for _, ev in rec.buffer if ev.is_start), buccalmass.source_hash())\n"
+)
+
+
+def _compiles(pkg: Path, xdg: Path) -> tuple[int, str]:
+    """(functions numba compiled, cache key) in a fresh process importing the package copy ``pkg``,
+    its compiled cache in the default place under ``xdg`` (``NUMBA_CACHE_DIR`` unset)."""
+    import os
+    import subprocess
+    import sys
+
+    env = {k: v for k, v in os.environ.items() if k not in ("NUMBA_CACHE_DIR", "PYTHONPATH")}
+    env.update(PYTHONPATH=str(pkg.parent), XDG_CACHE_HOME=str(xdg))
+    done = subprocess.run([sys.executable, "-c", _COMPILES], env=env, capture_output=True, text=True, timeout=300, cwd=pkg.parent)
+    assert done.returncode == 0, done.stderr
+    count, key = done.stdout.split()
+    return int(count), key
+
+
+def test_the_compiled_cache_stays_valid_after_editing_a_module_the_engine_does_not_use(tmp_path):
+    # numba itself loads the machine code (no compile event), not only the key staying the same
+    pkg, xdg = _copy(tmp_path), tmp_path / "xdg"
+    first, key = _compiles(pkg, xdg)
+    assert first >= 1  # an empty cache: compiled
+    assert (xdg / "buccalmass" / "numba" / key).is_dir()
+    assert _compiles(pkg, xdg) == (0, key)  # filled: loaded
+    for rel in ("cli.py", "explorer/app.py", "io.py", "control/run.py"):
+        _edit(pkg / rel)
+    assert _compiles(pkg, xdg) == (0, key)  # still loaded from the same cache
+    _edit(pkg / "muscle.py")
+    again, new_key = _compiles(pkg, xdg)
+    assert new_key != key and again >= 1  # an engine edit: a new cache, compiled again

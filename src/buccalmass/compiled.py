@@ -111,6 +111,8 @@ def _dispatchers(modules: Iterable[str]):
 def _is_cold(dispatcher) -> bool:
     if dispatcher.signatures:  # compiled (or loaded) in this process already
         return False
+    if dispatcher.targetoptions.get("inline") == "always":  # copied into its callers, never cached on its own
+        return False
     if not dispatcher._can_compile:  # noqa: SLF001
         return False
     try:
@@ -126,8 +128,9 @@ def _is_cold(dispatcher) -> bool:
 
 
 #: Fraction of the compiled functions without a cache entry above which the cache counts as cold.
-#: Not 0: a few functions are never compiled on their own (inlined helpers, the full-output
-#: sampler a summary-only command never calls), so a warm cache still lacks them.
+#: Not 0: a few functions are never compiled on their own from a command (the full-output sampler
+#: a summary-only command never calls, functions only tests call), so a warm cache still lacks them;
+#: the ``inline="always"`` ones, copied into their callers, are not counted.
 COLD_FRACTION = 0.25
 
 

@@ -57,19 +57,19 @@ MuscleForces = namedtuple("MuscleForces", "y r dy d2y phi l_i2 l_i1i3 t_i2 t_i1i
 AxialForces = namedtuple("AxialForces", "f_i2 f_i1i3 f_hinge y dy d2y")
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def i2_normalised_length(model_length: float, p) -> float:
     """Renormalised I2 length over L_I2opt, eq 10: K1 L/L_opt + K2 [-]."""
     return p.i2_length_gain * model_length / p.i2_optimal_length + p.i2_length_offset  # [1] eq 10
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def i1i3_normalised_length(y: float, p) -> float:
     """I1/I3 length over L_I1I3opt: 2 pi Y / L_opt [-]."""
     return i1i3_length(y) / p.i1i3_optimal_length
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def i2_mechanical_advantage(x: float, y: float, phi: float) -> float:
     """Axial force on the sphere per unit of 2 pi T_I2 [-] (Fig 4b), at X [m], Y [m], phi [rad].
 
@@ -79,7 +79,7 @@ def i2_mechanical_advantage(x: float, y: float, phi: float) -> float:
     return math.cos(phi) + math.sin(phi) * x / y
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def i1i3_mechanical_advantage(x: float, y: float) -> float:
     """Axial force on the sphere per unit of 2 pi T_I1I3: X / Y [-] (Fig 4e), X and Y in [m]."""
     return x / y
@@ -192,7 +192,7 @@ def muscle_forces(x: float, v: float, act_i2: float, act_i1i3: float, p):
     return MuscleForces(y, r, dy, d2y, phi, l_i2, l_i1i3, t_i2, t_i1i3)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _tension(max_force: float, act: float, l: float, v: float, l_opt: float, p) -> float:
     """Eq 5 with the shared curves of eqs 7-9 (both muscles use them, [1] §2.6) [N]."""
     lt = length_tension(l, p.length_tension_g1, p.length_tension_g2, p.length_tension_g3, p.length_tension_g4)

@@ -82,7 +82,7 @@ def ring_radii(x: float, sphere_radius: float, ring_volume: float) -> tuple[floa
     return y, tube_radius(y, ring_volume)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def ring_radius_slopes(x: float, y: float, r: float, sphere_radius: float) -> tuple[float, float, float]:
     """Derivatives of the ring's radii along the constraint manifold.
 
@@ -100,7 +100,7 @@ def ring_radius_slopes(x: float, y: float, r: float, sphere_radius: float) -> tu
     return dy, d2y, dr
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def i2_geometry(x: float, y: float, r: float, dy: float, dr: float, sphere_radius: float) -> tuple[float, float, float]:
     """Length, angle and length slope of the I2 sheet in the meridional cut.
 
@@ -152,7 +152,7 @@ def i2_geometry(x: float, y: float, r: float, dy: float, dr: float, sphere_radiu
     return 2.0 * half, phi, 2.0 * dhalf
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def i1i3_length(y: float) -> float:
     """I1/I3 length: the circumference of the ring's centre line, 2 pi Y [m]."""
     return 2.0 * _PI * y

@@ -61,20 +61,20 @@ def protraction_weight(v: float, v_switch: float) -> float:
     return 0.5
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def elastic_stiffness_protraction(xh: float, p) -> float:
     """Kelvin spring S0 on protraction, sigmoid in x_h [m] → [N/m]."""
     a1, a2 = p.hinge_a1, p.hinge_a2
     return a2 + (a1 - a2) / (1.0 + math.exp((xh - p.hinge_x0) / p.hinge_dx))
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def elastic_stiffness_retraction(xh: float, p) -> float:
     """Kelvin spring S0 on retraction, cubic in x_h [m] → [N/m]."""
     return p.hinge_b1 + xh * (p.hinge_b2 + xh * (p.hinge_b3 + xh * p.hinge_b4))
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _elastic_branch(xh: float, stiffness: float, xh_min: float) -> float:
     if xh < xh_min:
         return 0.0
@@ -89,7 +89,7 @@ def hinge_elastic_force(xh: float, w: float, p) -> float:
     return w * fp + (1.0 - w) * fr
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def maxwell_stiffness(xh: float, w: float, p) -> float:
     """Maxwell spring S1 [N/m] at x_h [m], >= 0."""
     sp = p.hinge_c1 + xh * (p.hinge_c2 + xh * p.hinge_c3)
@@ -106,7 +106,7 @@ def maxwell_damping(xh: float, w: float, p) -> float:
     return w * max(cp, floor) + (1.0 - w) * max(cr, floor)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def hinge_force(xh: float, v: float, maxwell_force: float, w: float, p) -> float:
     """Axial force of the hinge on the sphere [N], positive anterior.
 
@@ -124,14 +124,14 @@ def hinge_force(xh: float, v: float, maxwell_force: float, w: float, p) -> float
     return -(hinge_elastic_force(xh, w, p) + p.hinge_e1 * v + maxwell_force)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def maxwell_force_rate(xh: float, v: float, maxwell_force: float, w: float, p) -> float:
     """dF_M/dt = S1 v - (S1/c) F_M [N/s], for protraction weight ``w`` [-]."""
     s1 = maxwell_stiffness(xh, w, p)
     return s1 * v - s1 / maxwell_damping(xh, w, p) * maxwell_force
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def hinge_steady_force(xh: float, v: float, w: float, p) -> float:
     """Hinge force [N] opposing a constant velocity ``v`` [m/s] held long enough
     for the Maxwell element to reach its steady state F_M = c v (Fig 4c)."""

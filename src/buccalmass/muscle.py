@@ -37,7 +37,7 @@ __all__ = [
 ]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def activation_input(freq: float, a: float, b: float, c: float, u_min: float, threshold: float) -> float:
     """Neural input u of eq 6a for a stimulation frequency ``freq`` [Hz] → [-].
 
@@ -50,7 +50,7 @@ def activation_input(freq: float, a: float, b: float, c: float, u_min: float, th
     return max(u, u_min)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def activation_rate(state: float, u: float, beta: float, tau: float, floor: float) -> float:
     """da/dt of eq 6b [1/s] for activation state ``state`` [-] and input ``u`` [-].
 
@@ -70,7 +70,7 @@ def active_fraction(state: float, a0: float) -> float:
     return min(max(state - a0, 0.0), 1.0)  # [1] eq 6c
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def length_tension_floor(g2: float, g3: float, g4: float) -> float:
     """Normalised length of the local minimum of eq 7 below the peak [-].
 
@@ -113,7 +113,7 @@ def force_velocity(v: float, l_opt: float, h1: float, h2: float, h3: float) -> f
     return 1.0 / (1.0 + v * h3 / l_opt)  # [1] eq 8b
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def force_velocity_slope(v: float, l_opt: float, h1: float, h2: float, h3: float) -> float:
     """d FV / d v of eqs 8a/8b [s/m]; negative everywhere (FV decreases with shortening velocity)."""
     if v < 0.0:
@@ -123,13 +123,13 @@ def force_velocity_slope(v: float, l_opt: float, h1: float, h2: float, h3: float
     return -(h3 / l_opt) / (d * d)  # eq 8b
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def passive_tension(l: float, j1: float, j2: float, j3: float, j4: float) -> float:
     """Passive tension factor of eq 9 at normalised length ``l`` [-] → [-], clipped at 0."""
     return max(j1 + j2 * math.exp((l - j3) / j4), 0.0)  # [1] eq 9
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def muscle_tension(max_force: float, act: float, lt: float, fv: float, passive: float) -> float:
     """Muscle tension, eq 5: F_o (Act LT FV + passive) [N] (per radian of sheet)."""
     return max_force * (act * lt * fv + passive)  # [1] eq 5

@@ -160,7 +160,7 @@ def _comparators(t, ye, args) -> float:
     return g
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")  # copied into run_batch, its one caller: one module for LLVM to optimise, not two
 def _member(p, y0, thr_on, thr_off, controller, t_out, atol, limits, states_out, drive_out, ev_t, ev_n, ev_v, info):
     """Integrate one closed-loop run (see the module docstring).
 

@@ -22,8 +22,11 @@ def test_dopri5_is_fifth_order_on_a_known_solution(params):
     # eq 6b at constant input u is linear in a, independent of the mechanics:
     #   da/dt = (u - k_u a) / tau, k_u = beta + (1 - beta) u
     # so a(t) = a_ss + (a(0) - a_ss) exp(-k_u t / tau), a_ss = u / k_u (independent derivation).
-    # The compiled step integrates it inside the model's whole work vector; with fixed steps
-    # h the global error of a 5th-order method falls as h^5.
+    # The step integrates it inside the model's whole work vector; with fixed steps h the global
+    # error of a 5th-order method falls as h^5.  The step's Python source is called (py_func)
+    # with the compiled rates: a cached compiled function called from Python with a compiled
+    # function as argument gets a new on-disk cache entry in every process (numba keys it by
+    # the dispatcher object), and numba fails to load its own index after eight of them.
     p = params.record
     u2, u13 = activation_inputs(20.0, 0.0, p)
     k_u = p.activation_beta + (1.0 - p.activation_beta) * u2
@@ -40,7 +43,7 @@ def test_dopri5_is_fifth_order_on_a_known_solution(params):
         ys, yn = np.empty(dopri.N_WORK), np.empty(dopri.N_WORK)
         dopri._rates(0.0, y, (u2, u13, p), k[0])
         for i in range(n):
-            dopri._step(dopri._rates, (u2, u13, p), i * h, y, h, k, ys, yn, dopri.N_WORK, dopri.N_CONTROLLED, 1e-6, atol)
+            dopri._step.py_func(dopri._rates, (u2, u13, p), i * h, y, h, k, ys, yn, dopri.N_WORK, dopri.N_CONTROLLED, 1e-6, atol)
             y[:] = yn
             k[0] = k[6]
         errors.append(abs(y[S_A_I2] - exact))

@@ -23,13 +23,7 @@ MAX_LINES = 100
 # Files other helpers still own (their long functions are split on those branches): checked, but
 # expected to fail (a non-strict xfail) until those branches are merged. The lead empties this set
 # at merge, after which every file is checked strictly.
-PENDING = {
-    "solve.py",
-    "solvers.py",
-    "dopri.py",
-    "control/kernel.py",
-    "control/run.py",
-}
+PENDING: set = set()
 
 
 def long_functions(source: str, rel: str, limit: int = MAX_LINES) -> list[str]:

@@ -51,16 +51,7 @@ SRC = Path(__file__).resolve().parents[1] / "src" / "buccalmass"
 # Files whose docstrings are written on other branches (each by the helper who owns the file):
 # checked, but expected to fail (a non-strict xfail) until those branches are merged. The lead
 # empties this set at merge, after which every file is checked strictly.
-PENDING = {
-    # i23-batch / i23-compile
-    "solve.py",
-    "solvers.py",
-    "dopri.py",
-    "compiled.py",
-    "__init__.py",
-    "control/kernel.py",
-    "control/run.py",
-}
+PENDING: set = set()
 
 
 def _matches(rel: str, pattern: str) -> bool:

@@ -60,8 +60,18 @@ ENGINE_MODULES = (
 
 def source_hash(root: str | Path | None = None) -> str:
     """Hex digest (16 characters) of the compiled engine's source: the files of
-    :data:`ENGINE_MODULES` and data/parameters.toml (of this package, or of the package folder
-    ``root``); a missing file counts as empty."""
+    :data:`ENGINE_MODULES` and data/parameters.toml; a missing file counts as empty.
+
+    Parameters
+    ----------
+    root : str or pathlib.Path, optional
+        A package folder; this package's when None.
+
+    Returns
+    -------
+    str
+        The first 16 hex digits of the SHA-256 of those files (names and contents).
+    """
     root = Path(root or Path(__file__).resolve().parent)
     digest = hashlib.sha256()
     for rel in ENGINE_MODULES + ("data/parameters.toml",):

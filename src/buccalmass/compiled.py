@@ -27,7 +27,18 @@ def engine_closure(root: str | Path | None = None) -> tuple[str, ...]:
     built from, found from the source: the modules whose text has ``@njit`` functions and, transitively,
     every package module they import at module level (not those imported inside a function or
     under ``if TYPE_CHECKING``: compiled code sees only module-level names), and the package's
-    ``__init__.py``.  Paths relative to ``root``, sorted; what :data:`buccalmass.ENGINE_MODULES` lists."""
+    ``__init__.py``.
+
+    Parameters
+    ----------
+    root : str or pathlib.Path, optional
+        A package folder; this package's when None.
+
+    Returns
+    -------
+    tuple of str
+        Paths relative to ``root``, sorted; what :data:`buccalmass.ENGINE_MODULES` lists.
+    """
     import ast
 
     root = Path(root or Path(__file__).resolve().parent)
@@ -135,8 +146,19 @@ COLD_FRACTION = 0.25
 
 
 def cache_is_cold(modules: Iterable[str] = COMPILED_MODULES) -> bool:
-    """True if more than :data:`COLD_FRACTION` of the model's compiled functions have no usable
-    cache entry on disk (so the next command will spend tens of seconds compiling)."""
+    """Whether the next command will spend tens of seconds compiling.
+
+    Parameters
+    ----------
+    modules : iterable of str
+        The modules whose compiled functions are looked at (default: the model's).
+
+    Returns
+    -------
+    bool
+        True if more than :data:`COLD_FRACTION` of their compiled functions have no usable cache
+        entry on disk; False also when that cannot be told.
+    """
     try:
         flags = [_is_cold(d) for d in _dispatchers(modules)]
     except Exception:  # noqa: BLE001  a question about speed must never stop a command

@@ -430,65 +430,43 @@ def _indicator_time(lo, hi, y, ys, h, yn, k, r5, ye, n, component, level):
 @njit(cache=True, inline="always")
 def integrate(rates, rargs, g, gargs, y, k, ys, yn, r5, ye, n, n_err, n_h0, carry, t_end, t_out, p, summary_only, states_out,
               q_comp, ind_comp, ind_level, ind_out, rtol, atol, max_steps, t_pause):
-    """The package's one step loop: integrate from the carried state to ``t_end`` [s] with the
-    inputs held, stopping early at an event, a pause or a failure (module docstring).
+    """The one step loop: from the carried state to ``t_end`` [s], inputs held, stopping early
+    at an event, a pause or a failure (module docstring).
 
-    ``rates(t, y, rargs, out)`` the right-hand side (:func:`_rates`, or the closed loop's
-    :func:`buccalmass.control.kernel._rates`), ``y`` the work vector (size ``n``, the first
-    ``n_err`` components in the error norm, the first ``n_h0`` in the starting-step estimate),
-    ``k`` (7 x n) the stages (k[0] = f(y) unless ``carry[C_NEED_K1]``), ``ys``, ``yn``, ``r5``,
-    ``ye`` scratch (n).  ``g(t, state, gargs)`` is the switching function: negative at the
-    step's start, an *event* where it reaches zero (:func:`locate_zero`; several comparators:
-    their maximum, so the first to cross is the event); the state is set to the dense output
-    there and the integration restarts (``C_NEED_K1``), as after ``t_end``.  Output samples in
-    ``states_out`` (:func:`_emit`, q_comp for the peak's impulse, -1 none); ``ind_out`` >= 0:
-    that component accumulates the time [s] where y[ind_comp] > ind_level.  ``atol`` (n)
-    absolute tolerances, ``rtol`` [-].
-
-    Returns OK (reached ``t_end``), EVENT (time in ``carry[C_T_EVENT]``), PAUSED (``t_pause``
-    passed), MAX_STEPS, NOT_FINITE or STEP_TOO_SMALL; time, step size, controller memory and
-    counters are kept in ``carry``.  Inlined (like :func:`_step`) so that ``rates`` and ``g``
-    are bound when the caller compiles.
+    An *event*: ``g`` (negative at the step's start) reaches zero (:func:`locate_zero`); the
+    state is set to the dense output there and the integration restarts (``C_NEED_K1``).
+    Inlined (like :func:`_step`): ``rates`` and ``g`` are bound when the caller compiles.
 
     Parameters
     ----------
     rates, rargs : function, tuple
-        The right-hand side and its arguments.
+        The right-hand side ``rates(t, y, rargs, out)`` (:func:`_rates`, or the closed loop's
+        :func:`buccalmass.control.kernel._rates`) and its arguments.
     g, gargs : function, tuple
-        The switching function and its arguments.
+        The switching function ``g(t, state, gargs)`` [any unit] and its arguments.
     y, k, ys, yn, r5, ye : numpy.ndarray
-        Work vector, stages and scratch.
+        Work vector (n), stages (7 x n; k[0] = f(y) unless ``carry[C_NEED_K1]``) and scratch (n).
     n, n_err, n_h0 : int
         Components integrated, in the error norm, in the starting-step estimate.
-    carry : numpy.ndarray
-        The integrator's carried state (N_CARRY).
-    t_end : float
-        Where the held inputs end [s].
-    t_out : numpy.ndarray
-        Output times [s].
-    p : numpy.record
-        Parameter record.
-    summary_only : bool
-        No samples written.
-    states_out : numpy.ndarray
-        Samples (len(t_out) x components).
+    carry, t_out, states_out : numpy.ndarray
+        The integrator's carried state (N_CARRY); output times [s]; samples (len(t_out) x components).
+    t_end, t_pause : float
+        Where the held inputs end [s]; pause after the step that passes ``t_pause`` [s].
+    p, summary_only : numpy.record, bool
+        Parameter record; True: no samples written.
     q_comp, ind_comp, ind_out : int
-        Component at the peak's time, indicator component, its accumulator (-1 none).
+        Component read at the peak's time; indicator component; the one accumulating the time
+        [s] where y[ind_comp] > ind_level (-1: none).
     ind_level : float
         The indicator's level.
-    rtol : float
-        Relative tolerance [-].
-    atol : numpy.ndarray
-        Absolute tolerances (n) [SI].
-    max_steps : int
-        Step limit.
-    t_pause : float
-        Pause after the step that passes it [s].
+    rtol, atol, max_steps : float, numpy.ndarray, int
+        Relative tolerance [-]; absolute tolerances (n) [SI]; the step limit.
 
     Returns
     -------
     int
-        The status (also in ``carry[C_STATUS]``).
+        OK (reached ``t_end``), EVENT (time in ``carry[C_T_EVENT]``), PAUSED, MAX_STEPS,
+        NOT_FINITE or STEP_TOO_SMALL; ``carry`` keeps time, step, controller memory, counters.
     """
     t = carry[C_T]
     h = carry[C_H]

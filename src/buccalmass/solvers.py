@@ -333,8 +333,15 @@ PAUSED_MEMBERS = 4
 
 class DormandPrince:
     """The compiled Dormand–Prince 5(4) (:mod:`buccalmass.dopri`), quasi-static form,
-    members in parallel.  ``max_steps``: largest number of steps per run;
-    ``chunk``: members per compiled call when progress is reported."""
+    members in parallel.
+
+    Parameters
+    ----------
+    max_steps : int
+        Largest number of steps per run.
+    chunk : int
+        Members per compiled call when progress is reported.
+    """
 
     forms: ClassVar[tuple[str, ...]] = ("quasi-static",)
     default_tolerances: ClassVar[Tolerances] = Tolerances(1e-6, 1e-6)

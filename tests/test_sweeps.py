@@ -80,7 +80,7 @@ def test_default_duration_is_the_latest_end_of_any_member():
 
 
 def test_chunks_depend_on_the_sweep_only():
-    assert chunk_size_for(100_000) == 1024
+    assert chunk_size_for(100_000) == 4096  # DEFAULT_CHUNK (ceil(100,000 / 16) = 6,250 is more)
     assert chunk_size_for(300) == math.ceil(300 / 16)
     # time courses: one variable's chunk at most 4 MiB
     assert chunk_size_for(100_000, 8501) * 8501 * 8 <= 4 * 2**20

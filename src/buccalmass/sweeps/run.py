@@ -40,11 +40,12 @@ from . import store as st
 __all__ = ["solve_members", "compute_chunk", "run_sweep", "chunk_size_for", "SweepJob", "sweep_duration", "DEFAULT_CHUNK"]
 
 #: Members per task (and per zarr chunk) of a summary-only sweep.  Chosen by measurement
-#: (benchmarks/sweep.py, docs/sweeps.md): at 1,024 members a task runs about half a second
-#: on one core, so the per-task cost (scheduling, opening the store, writing ten arrays,
-#: about 20 ms) is a few per cent, and the tail (the last tasks running while other
-#: workers idle) stays short.
-DEFAULT_CHUNK = 1024
+#: (benchmarks/sweep.py --chunk-sizes, docs/sweeps.md): at 100,000 members on 2 idle cores the
+#: whole command ran at 0.72 of in-process throughput with 1,024 (median of 3) and 0.81-0.89
+#: with 4,096; a task of 4,096 runs about 1.5 s on one core, so the per-task cost (scheduling,
+#: the client's and scheduler's share of the same cores, opening the store, writing) is small,
+#: and the tail (the last task running while the other worker idles) stays short.
+DEFAULT_CHUNK = 4096
 #: At least this many tasks per sweep, so small sweeps still spread over the workers.
 MIN_TASKS = 16
 #: Bytes of one time-course chunk (one variable) at most, which bounds a task's memory.

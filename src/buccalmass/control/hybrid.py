@@ -29,6 +29,7 @@ from ..dynamics import activation_inputs, initial_state
 from ..errors import InputError, SolverError
 from ..params import Parameters
 from .logic import MAX_SWEEPS, init_comparators, motor_outputs, needs_mechanics, refresh_comparators, update_neurons
+from .run import as_controller, as_load
 from .mode_field import (
     N_HINGE_BOUND_FUNCTIONS,
     PROTRACT,
@@ -41,7 +42,7 @@ from .mode_field import (
     mode_velocity,
     switching_functions,
 )
-from .spec import LOAD_RAMP, LOAD_SEAWEED, SIG_TIME, SIG_TIME_IN_STATE, Controller, Load, compile_controller, load_controller, load_load
+from .spec import LOAD_RAMP, LOAD_SEAWEED, SIG_TIME, SIG_TIME_IN_STATE, Controller, Load, compile_controller
 from .variational import BUFFER_FULL, dense_states, integrate_mode, new_record
 
 __all__ = ["HybridLoop", "Mode", "Event", "DenseOutput", "STATE_NAMES", "STATE_UNITS", "MODE_NAMES"]
@@ -106,22 +107,6 @@ class DenseOutput:
         if self.n_steps == 0:
             raise SolverError("cycle: a mode's stretch has no step (an event at its start)")
         return dense_states(np.asarray(times, float), self.record, self.n_steps)
-
-
-def _as_controller(controller) -> Controller:
-    if isinstance(controller, Controller):
-        return controller
-    if isinstance(controller, str) or hasattr(controller, "__fspath__"):
-        return load_controller(controller)
-    raise InputError(f"cycle: controller must be a Controller, a built-in name or a TOML path, got {type(controller).__name__}")
-
-
-def _as_load(load) -> Load | None:
-    if load is None or isinstance(load, Load):
-        return load
-    if isinstance(load, str) or hasattr(load, "__fspath__"):
-        return load_load(load)
-    raise InputError(f"cycle: load must be a Load, a built-in name or a TOML path, got {type(load).__name__}")
 
 
 @dataclass
@@ -200,8 +185,8 @@ class HybridLoop:
 
     def __init__(self, controller, params: Parameters | None = None, *, load=None, load_n: float | None = None,
                  thresholds: dict | None = None, rtol: float = 1e-10):
-        self.controller = _as_controller(controller)
-        ld = _as_load(load)
+        self.controller = as_controller(controller)
+        ld = as_load(load)
         self.params = params or Parameters.default()
         self.p = self.params.record
         thr = self.controller.thresholds(**(thresholds or {}))

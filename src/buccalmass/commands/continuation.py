@@ -41,23 +41,23 @@ def run(
     Parameters
     ----------
     parameter : str
-        ``--parameter``: Continued: act_i2, act_i1i3 (held activations) or a parameter name (`buccalmass params`).
+        ``--parameter`` of ``buccalmass continue`` (its ``--help``: units and ranges).
     over : str
-        ``--range``: LO,HI of the continued parameter [its unit], e.g. 0,1.
+        ``--range`` of ``buccalmass continue`` (its ``--help``: units and ranges).
     out : Path
-        ``--out``: Folder for continuation.json and continuation.png.
+        ``--out`` of ``buccalmass continue`` (its ``--help``: units and ranges).
     i2 : float
-        ``--i2``: I2 activation held (start value if continued) [-].
+        ``--i2`` of ``buccalmass continue`` (its ``--help``: units and ranges).
     i1i3 : float
-        ``--i1i3``: I1/I3 activation held (start value if continued) [-].
+        ``--i1i3`` of ``buccalmass continue`` (its ``--help``: units and ranges).
     second : str or None
-        ``--second``: Continue every fold in this second parameter too (fold curves).
+        ``--second`` of ``buccalmass continue`` (its ``--help``: units and ranges).
     second_range : str or None
-        ``--second-range``: LO,HI of the second parameter [its unit], e.g. 0,1.
+        ``--second-range`` of ``buccalmass continue`` (its ``--help``: units and ranges).
     step : float
-        ``--step``: Largest continuation step in (X [BML], parameter/scale) [-].
+        ``--step`` of ``buccalmass continue`` (its ``--help``: units and ranges).
     set_values : list of str or None
-        ``--set``: Change a parameter: NAME=VALUE (SI units).
+        ``--set`` of ``buccalmass continue`` (its ``--help``: units and ranges).
     """
     from ..analysis.continuation import ContinuationProblem, continuation_report, continue_equilibria, continue_fold
     from ..io import check_writable, write_json_and_figures

@@ -59,23 +59,23 @@ def run(
     Parameters
     ----------
     controller : str
-        ``--controller``: A built-in controller (reduced-bite, reduced-swallow, boolean-bite, boolean-swallow, boolean-reject) or a TOML file.
+        ``--controller`` of ``buccalmass cycle`` (its ``--help``: units and ranges).
     out : Path
-        ``--out``: Folder for cycle.json, cycle.png (and branch.json, branch.png with --continue).
+        ``--out`` of ``buccalmass cycle`` (its ``--help``: units and ranges).
     load : str or None
-        ``--load``: A load (seaweed or a TOML file; unbreakable), or a number: a static load F x g [N].
+        ``--load`` of ``buccalmass cycle`` (its ``--help``: units and ranges).
     threshold : list of str or None
-        ``--threshold``: A comparator's threshold: NAME=VALUE [signal units] (repeatable).
+        ``--threshold`` of ``buccalmass cycle`` (its ``--help``: units and ranges).
     continue_in : str or None
-        ``--continue``: Continue the cycle (pseudo-arclength: through folds) in a comparator's threshold (its name) or 'load' [N].
+        ``--continue`` of ``buccalmass cycle`` (its ``--help``: units and ranges).
     values : str or None
-        ``--values``: LO:HI:N: the --continue parameter's range, from LO to HI, in its unit (the comparator's signal unit; newtons for load); pseudo-arclength steps at most (HI-LO)/(N-1).
+        ``--values`` of ``buccalmass cycle`` (its ``--help``: units and ranges).
     prc_samples : int
-        ``--prc-samples``: Number of phases at which the phase response curve is given [-].
+        ``--prc-samples`` of ``buccalmass cycle`` (its ``--help``: units and ranges).
     rtol : float
-        ``--rtol``: Relative tolerance of the integration [-], 1e-12 to 1e-6.
+        ``--rtol`` of ``buccalmass cycle`` (its ``--help``: units and ranges).
     set_values : list of str or None
-        ``--set``: Change a parameter: NAME=VALUE (SI units).
+        ``--set`` of ``buccalmass cycle`` (its ``--help``: units and ranges).
     """
     from ..control.floquet import HybridLoop, continue_cycle, cycle_report, periodic_orbit
     from ..io import check_writable, write_json_and_figures

@@ -181,11 +181,10 @@ def _search(ev: _Evaluator, data_mm, n_starts: int, n_local: int, seed: int, say
     those polished alone, and the lowest polished RSS kept.  Returns (the fit, start report).
 
     Why each is polished: the stacked refinement shares one trust region among its problems, so
-    where it stops does not rank them (``--free i2_max_force`` in docs/inference.md: of the three
-    lowest starts, the one the refinement left at 1.12e-5 m^2 polished to 8.60e-6, the one at
-    1.02e-5 stayed there).  Why the given start is always refined: a start's RSS before
-    refinement does not tell its basin, and the result is then never worse than a local fit
-    from the given start.
+    where it stops does not rank them (``--free i2_max_force`` in docs/inference.md: the start
+    the refinement left highest of the three polished to the lowest RSS).  Why the given start
+    is always refined: a start's RSS before refinement does not tell its basin, and the result is
+    then never worse than a local fit from the given start.
     """
     from scipy.stats import qmc
 

@@ -23,11 +23,9 @@ Method
 * Parameters are worked in scaled form z = (theta - low) / (high - low) in [0, 1] (one scale for
   all of them: conditioning), the offset in millimetres, the residuals in millimetres.
 * Starts: a scrambled Sobol sample (``scipy.stats.qmc``) over the bounds plus the base
-  parameter set, all evaluated in ONE batch of the engine; the few with the lowest RSS, and the
-  base parameter set always, are refined by SciPy's ``least_squares`` (trust-region reflective,
-  bounds) stacked into one problem, so every evaluation of every start is one batch; each is
-  then polished alone and the lowest RSS kept (the stacked problems share one trust region, so
-  where the refinement stops does not rank them).
+  parameter set, all evaluated in ONE batch of the engine; the best few are refined by SciPy's
+  ``least_squares`` (trust-region reflective, bounds) stacked into one problem, so every
+  evaluation of every start is one batch; the best is polished alone.
 * Jacobians are finite differences computed by our own ``jac`` callable: every perturbed
   parameter set of every stacked problem in one batch (forward differences during the
   iterations, central differences at the estimate).  The offset's column is exact (ones).
@@ -127,8 +125,7 @@ def fit(
     n_starts : int
         Sobol starts over the bounds (rounded up to a power of two), plus the base values.
     n_local : int
-        How many of the starts with the lowest RSS are refined by ``least_squares`` (together,
-        one batch each), besides the base values (always refined); each is then polished alone.
+        How many of the best starts are refined by ``least_squares`` (together, one batch each).
     seed : int
         Seed of the scrambled Sobol sample (reproducible).
     profiles : bool

@@ -177,14 +177,13 @@ def _best_offsets(model_mm: np.ndarray, data_mm: np.ndarray) -> np.ndarray:
 
 def _search(ev: _Evaluator, data_mm, n_starts: int, n_local: int, seed: int, say) -> tuple[_Stacked, list[dict]]:
     """Sobol starts and the given start (the base values) in one batch; the ``n_local`` with the
-    lowest RSS, and the given start whatever its RSS, refined as one stacked problem; each of
-    those polished alone, and the lowest polished RSS kept.  Returns (the fit, start report).
+    lowest RSS, and the given start whatever its RSS, refined as one stacked problem; the best of
+    those polished alone.  Returns (polished fit, start report).
 
-    Why each is polished: the stacked refinement shares one trust region among its problems, so
-    where it stops does not rank them (``--free i2_max_force`` in docs/inference.md: the start
-    the refinement left highest of the three polished to the lowest RSS).  Why the given start
-    is always refined: a start's RSS before refinement does not tell its basin, and the result is
-    then never worse than a local fit from the given start.
+    The given start is always refined: the result is then never worse than a local fit from it
+    (the Sobol starts can only improve on it), and a start's RSS before refinement does not tell
+    its basin (``--free i2_max_force`` in docs/inference.md: the three lowest of 33 starts end in
+    one local minimum, the given start in the truth's basin).
     """
     from scipy.stats import qmc
 
@@ -201,16 +200,15 @@ def _search(ev: _Evaluator, data_mm, n_starts: int, n_local: int, seed: int, say
         order = np.append(order, 0)
     say(f"refining {len(order)} starts")
     local = _solve_stacked(ev, np.repeat(data_mm[None, :], len(order), axis=0), starts[order], off[order], max_nfev=MAX_NFEV_LOCAL)
-    say(f"polishing {len(order)} fits")
-    polished = [_solve_stacked(ev, data_mm[None, :], local.z[k : k + 1], local.offset_mm[k : k + 1], max_nfev=MAX_NFEV_POLISH)
-                for k in range(len(order))]
-    final = polished[int(np.argmin([p.rss_mm2[0] if p.ok[0] else np.inf for p in polished]))]
+    best = int(np.argmin(local.rss_mm2))
+    say("polishing the best fit")
+    final = _solve_stacked(ev, data_mm[None, :], local.z[best : best + 1], local.offset_mm[best : best + 1], max_nfev=MAX_NFEV_POLISH)
     report = [
         {
             "start": problem.physical(starts[i]).tolist(),
             "rss_start_m2": float(rss0[i]) * POSITION_SCALE**2,
-            "estimate": problem.physical(polished[k].z[0]).tolist(),
-            "rss_m2": float(polished[k].rss_mm2[0]) * POSITION_SCALE**2,
+            "estimate": problem.physical(local.z[k]).tolist(),
+            "rss_m2": float(local.rss_mm2[k]) * POSITION_SCALE**2,
         }
         for k, i in enumerate(order)
     ]
@@ -226,15 +224,6 @@ def fit_replicates(problem: FitProblem, data_m: np.ndarray, theta_start) -> tupl
     Every data set (a row of ``data_m``, concatenated like :attr:`FitProblem.data`) is fitted
     from ``theta_start`` as one problem of a stacked ``least_squares`` (one batch per
     evaluation).  For coverage studies.
-
-    Parameters
-    ----------
-    problem : FitProblem
-        The design (traces' times, stimuli, free parameters).
-    data_m : numpy.ndarray
-        Data sets, one a row, concatenated like :attr:`FitProblem.data` [m].
-    theta_start : array_like
-        The start of every fit [the parameters' SI units].
 
     Returns
     -------

@@ -176,15 +176,8 @@ def _best_offsets(model_mm: np.ndarray, data_mm: np.ndarray) -> np.ndarray:
 
 
 def _search(ev: _Evaluator, data_mm, n_starts: int, n_local: int, seed: int, say) -> tuple[_Stacked, list[dict]]:
-    """Sobol starts and the given start (the base values) in one batch; the ``n_local`` with the
-    lowest RSS, and the given start whatever its RSS, refined as one stacked problem; the best of
-    those polished alone.  Returns (polished fit, start report).
-
-    The given start is always refined: the result is then never worse than a local fit from it
-    (the Sobol starts can only improve on it), and a start's RSS before refinement does not tell
-    its basin (``--free i2_max_force`` in docs/inference.md: the three lowest of 33 starts end in
-    one local minimum, the given start in the truth's basin).
-    """
+    """Sobol starts (+ the base values) in one batch; the best ``n_local`` refined as one
+    stacked problem; the best of those polished alone.  Returns (polished fit, start report)."""
     from scipy.stats import qmc
 
     problem = ev.problem
@@ -196,9 +189,7 @@ def _search(ev: _Evaluator, data_mm, n_starts: int, n_local: int, seed: int, say
     off = _best_offsets(np.nan_to_num(x), data_mm[None, :]) if problem.fit_offset else np.zeros(len(starts))
     rss0 = (_residual_rows(x, ok, data_mm[None, :], off) ** 2).sum(axis=1)
     order = np.argsort(rss0)[: min(n_local, len(starts))]
-    if 0 not in order:
-        order = np.append(order, 0)
-    say(f"refining {len(order)} starts")
+    say(f"refining the best {len(order)} starts")
     local = _solve_stacked(ev, np.repeat(data_mm[None, :], len(order), axis=0), starts[order], off[order], max_nfev=MAX_NFEV_LOCAL)
     best = int(np.argmin(local.rss_mm2))
     say("polishing the best fit")

@@ -216,6 +216,15 @@ def fit_replicates(problem: FitProblem, data_m: np.ndarray, theta_start) -> tupl
     from ``theta_start`` as one problem of a stacked ``least_squares`` (one batch per
     evaluation).  For coverage studies.
 
+    Parameters
+    ----------
+    problem : FitProblem
+        The design (traces' times, stimuli, free parameters).
+    data_m : numpy.ndarray
+        Data sets, one a row, concatenated like :attr:`FitProblem.data` [m].
+    theta_start : array_like
+        The start of every fit [the parameters' SI units].
+
     Returns
     -------
     (estimates (K, n_free) [SI], stderr (K, n_free) [SI], ci half-width factor t(0.975, n - q))

@@ -455,6 +455,8 @@ def _clip_end(prob, branch, pts, tans, lo, hi):
     if end is None:
         return pts, tans
     a, b = pts[-2], pts[-1]
+    if abs(a[1] - end) <= 1e-12 * max(1.0, abs(end)):  # the curve already ends on the range (a start there)
+        return pts[:-1], tans[:-1]
     w = (end - a[1]) / (b[1] - a[1]) if b[1] != a[1] else 1.0
     x = a[0] + w * (b[0] - a[0])
     for _ in range(30):

@@ -87,7 +87,7 @@ def facts(why_result: dict, values: list[dict]) -> dict:
                     key=lambda v: v["value"])
 
     def pct(v: dict) -> str:
-        return f"{100 * v['value']:+.0f} % ({v['source'].split('+')[-1].strip()})"
+        return f"{100 * v['value']:+.2g} % ({v['source'].split('+')[-1].strip()})"
 
     return {"fastest_tau_s": sweep["taus_s"][k],
             "bite_period_fastest_s": f"{lo:.1f} s" if f"{lo:.1f}" == f"{hi:.1f}" else f"{lo:.1f}-{hi:.1f} s",

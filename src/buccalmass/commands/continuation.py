@@ -4,7 +4,6 @@ with stability, folds and (optionally) the folds continued in a second parameter
 from __future__ import annotations
 
 from pathlib import Path
-from typing import List, Optional
 
 import typer
 

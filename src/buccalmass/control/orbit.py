@@ -10,7 +10,6 @@ product of fundamental and saltation matrices over one period is the monodromy m
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field, replace
 
 import numpy as np

@@ -27,7 +27,7 @@ from ..schema import build_dataset
 from ..solvers import STATE_SCALE, DormandPrince, Tolerances
 from ..threads import run_ranges
 from ..status import MAX_EVENTS
-from .kernel import CONTROLLER_FIELDS, I_EVENTS, I_FINAL, I_GAP, I_LOCATED, I_NFEV, I_PEAK, I_STATUS, I_STEPS, I_T_FAIL, N_INFO, OK, STALLED, run_batch, sample_mechanics
+from .kernel import CONTROLLER_FIELDS, I_EVENTS, I_FINAL, I_GAP, I_LOCATED, I_NFEV, I_PEAK, I_STATUS, I_STEPS, I_T_FAIL, N_INFO, run_batch, sample_mechanics
 from .logic import N_LOOP_STATE, S_GRASP
 from .spec import CompiledController, Controller, Load, compile_controller, load_controller, load_load
 

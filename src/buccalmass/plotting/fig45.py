@@ -10,7 +10,6 @@ steady state F_M = c v at 4 mm/s is drawn dotted as a bound only.
 
 from __future__ import annotations
 
-import math
 
 import numpy as np
 from matplotlib.figure import Figure

@@ -261,3 +261,20 @@ def test_an_interrupt_wrapped_in_another_exception_is_reported_as_the_interrupt(
     plain = ValueError("not an interruption")
     plain.__context__ = KeyError("nor this")
     assert interruption_in(plain) is None
+
+
+def test_no_library_warning_after_an_interruption(monkeypatch, capsys):
+    # A signal that cuts a library's import short can make the library warn (matplotlib:
+    # "Unable to import Axes3D"); the command's one line is then the interruption's.
+    import warnings
+
+    from buccalmass import signals
+    from buccalmass.cli import _one_line_warnings
+
+    monkeypatch.setattr(warnings, "showwarning", warnings.showwarning)
+    _one_line_warnings()
+    warnings.warn("before the signal")
+    monkeypatch.setattr(signals, "_received", [15])
+    warnings.warn("after the signal")
+    err = capsys.readouterr().err
+    assert "before the signal" in err and "after the signal" not in err

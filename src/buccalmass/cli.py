@@ -741,11 +741,13 @@ def _one_line_warnings() -> None:
     """Show a library's warning as one line, once per message (no source line, no file path)."""
     import warnings
 
+    from .signals import interrupting
+
     shown: set = set()
 
     def show(message, category, filename, lineno, file=None, line=None):
         text = " ".join(str(message).split())
-        if text in shown:
+        if text in shown or interrupting():  # after a signal the one line is the interruption's
             return
         shown.add(text)
         print(f"buccalmass: warning: {text}", file=sys.stderr, flush=True)

@@ -202,6 +202,18 @@ def interruption_in(exc: BaseException | None) -> "Interrupted | None":
     return None
 
 
+def interrupting() -> bool:
+    """Whether SIGINT or SIGTERM has come in this process.
+
+    Returns
+    -------
+    bool
+        True once a signal was received (what follows it, e.g. a library's warning about an
+        import the signal cut short, is the interruption's side effect).
+    """
+    return bool(_received)
+
+
 def acknowledge() -> None:
     """The interruption has reached the code that reports it: end the watch (:func:`_retry`)."""
     _acknowledged.append(True)

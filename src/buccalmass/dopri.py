@@ -58,6 +58,14 @@ Two thin callers:
 
 At every segment boundary the integration restarts (new first stage) and lands exactly on
 the boundary: the inputs jump there.
+
+Integers the step loop hands to its separately compiled helpers (:func:`_dense`,
+:func:`_dense_coefficients`, :func:`_initial_step`, :func:`_emit`, :func:`level_crossing`'s
+arguments) go through ``np.int64()``: numba types a module constant or a literal integer as a type
+of its own (``Literal[int](8)``) and compiles a function once per argument type, so the sizes and
+component indices each caller passes would make one more compiled version of each helper per
+value; ``np.int64()`` makes them run-time integers, one version each, the same arithmetic (and,
+unlike ``int()``, compiles no conversion function of its own).
 """
 
 from __future__ import annotations
@@ -270,7 +278,7 @@ def _emit(t, h, t_new, at_end, y, yn, k, r5, t_out, p, summary_only, states_out,
                     states_out[j, i] = _dense(i, th, h, y, yn, k, r5)
                 xm = states_out[j, S_X]
             else:
-                xm = _dense(S_X, th, h, y, yn, k, r5)
+                xm = _dense(np.int64(S_X), th, h, y, yn, k, r5)
             q = math.nan
         xb = (xm - rest) / bml
         carry[C_PEAK] = max(carry[C_PEAK], xb)
@@ -423,7 +431,7 @@ def _indicator_time(lo, hi, y, ys, h, yn, k, r5, ye, n, component, level):
     if g0 == 0.0:
         return (hi - lo) * h  # the crossing is at the start
     s = 1.0 if g0 < 0.0 else -1.0
-    th = locate_zero(level_crossing, (component, level, s, y), lo, -abs(g0), hi, abs(g1), 0.0, h, y, yn, k, r5, ye, n)
+    th = locate_zero(level_crossing, (np.int64(component), level, s, y), lo, -abs(g0), hi, abs(g1), 0.0, h, y, yn, k, r5, ye, n)
     return (hi - th) * h if g1 > 0.0 else (th - lo) * h
 
 
@@ -480,7 +488,7 @@ def integrate(rates, rargs, g, gargs, y, k, ys, yn, r5, ye, n, n_err, n_h0, carr
         nfev += 1
         carry[C_NEED_K1] = 0.0
         if h <= 0.0:
-            h = _initial_step(y, k[0], rtol, atol, n_h0)
+            h = _initial_step(y, k[0], rtol, atol, np.int64(n_h0))
     while t < t_end:
         if steps >= max_steps:
             status = MAX_STEPS
@@ -539,7 +547,7 @@ def _accept(g, gargs, t, h, t_new, y, k, ys, yn, r5, ye, n, carry, t_out, p, sum
     there (the state at the event from the dense output; at the step's end ``yn`` and its FSAL
     stage).  Returns (the new time [s], the event's fraction th of the step: 2 none, 1 at its end).
     Part of :func:`integrate`, inlined like it (for ``g``)."""
-    _dense_coefficients(h, k, r5, n)
+    _dense_coefficients(h, k, r5, np.int64(n))
     th_event = 2.0
     g1 = g(t_new, yn, gargs)
     if g1 >= 0.0:
@@ -551,7 +559,7 @@ def _accept(g, gargs, t, h, t_new, y, k, ys, yn, r5, ye, n, carry, t_out, p, sum
         # stop at the event: the samples up to it, the state from the dense output
         t_event = t + th_event * h
         # at_end as a run-time bool (False here, True below), not a literal: one compiled _emit
-        _emit(t, h, t_event, th_event >= 1.0, y, yn, k, r5, t_out, p, summary_only, states_out, carry, q_comp)
+        _emit(t, h, t_event, th_event >= 1.0, y, yn, k, r5, t_out, p, summary_only, states_out, carry, np.int64(q_comp))
         for i in range(n):
             ys[i] = _dense(i, th_event, h, y, yn, k, r5)
         if ind_out >= 0:
@@ -559,7 +567,7 @@ def _accept(g, gargs, t, h, t_new, y, k, ys, yn, r5, ye, n, carry, t_out, p, sum
         for i in range(n):
             y[i] = ys[i]
         return t_event, th_event
-    _emit(t, h, t_new, th_event >= 1.0, y, yn, k, r5, t_out, p, summary_only, states_out, carry, q_comp)
+    _emit(t, h, t_new, th_event >= 1.0, y, yn, k, r5, t_out, p, summary_only, states_out, carry, np.int64(q_comp))
     if ind_out >= 0:
         yn[ind_out] = y[ind_out] + _indicator_time(0.0, 1.0, y, yn, h, yn, k, r5, ye, n, ind_comp, ind_level)
     for i in range(n):

@@ -329,7 +329,9 @@ def _mechanics_jobs(lo, hi, states, t_out, load_kind, lp, attached, P, out):
         p = P[b]
         y = states[b, i]
         v, _, load, _ = mechanics(t_out[i], y, load_kind, lp, attached[b, i] > 0.5, p)
-        sample_row_into(y, v, False, load, p, out[b, i])
+        # full=False (the quasi-static form's outputs) as a run-time bool, not the literal False:
+        # the version the open loop's derived outputs compiled, not one more
+        sample_row_into(y, v, np.bool_(False), load, p, out[b, i])
         out[b, i, n_derived] = load
 
 

@@ -252,7 +252,8 @@ def _emit(t, h, t_new, at_end, y, yn, k, r5, t_out, p, summary_only, states_out,
     itself if ``at_end``, the step's end): components 0..states_out.shape[1]-1 unless
     ``summary_only``; track the peak of X (plateau rule of
     :func:`buccalmass.summary.moves_peak_time`) and, if ``q_comp`` >= 0, component
-    ``q_comp`` at the peak's time (the open loop's impulse Q)."""
+    ``q_comp`` at the peak's time (the open loop's impulse Q), interpolated once per step, at
+    the last sample of the step that moved the peak time."""
     bml = p.buccal_mass_length
     rest = p.rest_position
     n_save = states_out.shape[1]
@@ -263,32 +264,34 @@ def _emit(t, h, t_new, at_end, y, yn, k, r5, t_out, p, summary_only, states_out,
             j += 1
         carry[C_J_OUT] = j
         return
+    th_q = -1.0  # fraction of the step of the last sample that moved the peak time (-1: none)
+    q_at_end = False
     while j < t_out.size and t_out[j] <= t_new:
         tj = t_out[j]
         th = (tj - t) / h
-        if at_end and tj == t_new:
+        end = at_end and tj == t_new
+        if end:
             xm = yn[S_X]
             if not summary_only:
                 for i in range(n_save):
                     states_out[j, i] = yn[i]
-            q = yn[q_comp] if q_comp >= 0 else 0.0
+        elif not summary_only:
+            for i in range(n_save):
+                states_out[j, i] = _dense(i, th, h, y, yn, k, r5)
+            xm = states_out[j, S_X]
         else:
-            if not summary_only:
-                for i in range(n_save):
-                    states_out[j, i] = _dense(i, th, h, y, yn, k, r5)
-                xm = states_out[j, S_X]
-            else:
-                xm = _dense(np.int64(S_X), th, h, y, yn, k, r5)
-            q = math.nan
+            xm = _dense(np.int64(S_X), th, h, y, yn, k, r5)
         xb = (xm - rest) / bml
         carry[C_PEAK] = max(carry[C_PEAK], xb)
         if moves_peak_time(xb, carry[C_ANCHOR]):
             carry[C_ANCHOR] = xb
             carry[C_PEAK_T] = tj
-            if q_comp >= 0:
-                carry[C_PEAK_Q] = q if not math.isnan(q) else _dense(q_comp, th, h, y, yn, k, r5)
+            th_q = th
+            q_at_end = end
         j += 1
     carry[C_J_OUT] = j
+    if q_comp >= 0 and th_q >= 0.0:
+        carry[C_PEAK_Q] = yn[q_comp] if q_at_end else _dense(q_comp, th_q, h, y, yn, k, r5)
 
 
 @njit(cache=True)

@@ -59,13 +59,15 @@ Two thin callers:
 At every segment boundary the integration restarts (new first stage) and lands exactly on
 the boundary: the inputs jump there.
 
-Integers the step loop hands to its separately compiled helpers (:func:`_dense`,
-:func:`_dense_coefficients`, :func:`_initial_step`, :func:`_emit`, :func:`level_crossing`'s
-arguments) go through ``np.int64()``: numba types a module constant or a literal integer as a type
-of its own (``Literal[int](8)``) and compiles a function once per argument type, so the sizes and
-component indices each caller passes would make one more compiled version of each helper per
-value; ``np.int64()`` makes them run-time integers, one version each, the same arithmetic (and,
-unlike ``int()``, compiles no conversion function of its own).
+Compiled units.  Every separately compiled function costs a fixed ~70-90 ms of CPU to compile
+(docs/performance.md, "Compile budget"), once per distinct tuple of argument types.  The step
+loop's small helpers with one or two callers are ``inline="always"`` (typed in their callers);
+the integers it hands to the helpers compiled on their own (:func:`_dense`, :func:`_emit`,
+:func:`level_crossing`'s arguments) go through ``np.int64()``: numba types a module constant or a
+literal integer as a type of its own (``Literal[int](8)``), so the sizes and component indices
+each caller passes would make one more compiled version of each helper per value;
+``np.int64()`` makes them run-time integers, one version each, the same arithmetic (and, unlike
+``int()``, compiles no conversion function of its own).
 """
 
 from __future__ import annotations
@@ -167,7 +169,7 @@ def _dense(i, th, h, y, yn, k, r5):
     return y[i] + th * (dyi + th1 * (bsp + th * (dyi - h * k[6, i] - bsp + th1 * r5[i])))
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")  # small, part of the step loop: typed in its callers, no compiled unit of its own
 def _dense_coefficients(h, k, r5, n):
     """The step's coefficient r5 of Shampine's continuous extension (CONTD5), components 0..n-1."""
     for i in range(n):
@@ -213,7 +215,7 @@ def _step(rates, args, t, y, h, k, ys, yn, n, n_err, rtol, atol):
     return math.sqrt(err / n_err)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")  # small, part of the step loop: typed in its callers, no compiled unit of its own
 def _initial_step(y, k1, rtol, atol, n):
     """Hairer's starting step (HINIT, first-order estimate) from components 0..n-1 [s], at most 10 ms."""
     d0 = 0.0
@@ -228,7 +230,7 @@ def _initial_step(y, k1, rtol, atol, n):
     return min(h, 1e-2)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")  # small, part of the step loop: typed in its callers, no compiled unit of its own
 def _accepted_step_size(h, h_try, err, err_old, reject, keep):
     """(next step [s], error memory) after an accepted step: the PI controller of ``DOPRI5``
     (expo1 = 0.2 - 0.75 beta, beta = 0.04); ``keep``: the step was clipped to land on a
@@ -240,7 +242,7 @@ def _accepted_step_size(h, h_try, err, err_old, reject, keep):
     return (max(h_try, h * fac) if keep else h * fac), max(err, 1e-4)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")  # small, part of the step loop: typed in its callers, no compiled unit of its own
 def _rejected_step_size(h, err):
     """Next trial step [s] after a rejected one (error norm ``err`` > 1)."""
     return h * max(0.2, 0.9 * err ** (-0.2))
@@ -294,7 +296,7 @@ def _emit(t, h, t_new, at_end, y, yn, k, r5, t_out, p, summary_only, states_out,
         carry[C_PEAK_Q] = yn[q_comp] if q_at_end else _dense(q_comp, th_q, h, y, yn, k, r5)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")  # small, one caller (_emit): typed in its callers, no compiled unit of its own
 def _below_peak(h, y, yn, k, r5, rest, bml, peak):
     """Whether X stays below the peak so far, ``peak`` [BML], over the whole step (dense output).
 
@@ -491,7 +493,7 @@ def integrate(rates, rargs, g, gargs, y, k, ys, yn, r5, ye, n, n_err, n_h0, carr
         nfev += 1
         carry[C_NEED_K1] = 0.0
         if h <= 0.0:
-            h = _initial_step(y, k[0], rtol, atol, np.int64(n_h0))
+            h = _initial_step(y, k[0], rtol, atol, n_h0)
     while t < t_end:
         if steps >= max_steps:
             status = MAX_STEPS
@@ -550,7 +552,7 @@ def _accept(g, gargs, t, h, t_new, y, k, ys, yn, r5, ye, n, carry, t_out, p, sum
     there (the state at the event from the dense output; at the step's end ``yn`` and its FSAL
     stage).  Returns (the new time [s], the event's fraction th of the step: 2 none, 1 at its end).
     Part of :func:`integrate`, inlined like it (for ``g``)."""
-    _dense_coefficients(h, k, r5, np.int64(n))
+    _dense_coefficients(h, k, r5, n)
     th_event = 2.0
     g1 = g(t_new, yn, gargs)
     if g1 >= 0.0:
@@ -600,7 +602,7 @@ def new_carry(work, y0):
     return fresh_carry()
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")  # small, called by the two loops' drivers: typed in its callers, no compiled unit of its own
 def fresh_carry():
     """A carry for a run at t = 0: no step size yet (the starting step is estimated),
     no samples written, the first stage to compute.
@@ -620,7 +622,7 @@ def fresh_carry():
     return carry
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")  # small, one caller (advance): typed in its callers, no compiled unit of its own
 def _segment_at(t, edges, n_seg):
     seg = 0
     while seg < n_seg - 1 and edges[seg + 1] <= t:
@@ -628,7 +630,7 @@ def _segment_at(t, edges, n_seg):
     return seg
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")  # small, called by the two loops' drivers: typed in its callers, no compiled unit of its own
 def first_sample(y, t_out, p, summary_only, states_out, carry):
     """Output sample 0 (the initial state, components 0..states_out.shape[1]-1) and the peak tracker's start.
 

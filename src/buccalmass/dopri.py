@@ -761,7 +761,10 @@ def run_members(lo, hi, P, Y0, edges, f_i2, f_i1i3, n_seg, t_out, rtol, atol, ma
     states, works, carries : numpy.ndarray
         Outputs per member.
     """
-    none = np.array([-1.0, 0.0, 0.0])
+    # no event (component -1); filled element by element: np.array of a list would compile numba's
+    # list-to-array conversion, np.empty's implementation is compiled for the batch kernels anyway
+    none = np.empty(3)
+    none[0], none[1], none[2] = -1.0, 0.0, 0.0
     for b in range(lo, hi):
         carry = new_carry(works[b], Y0[b])
         advance(

@@ -201,7 +201,9 @@ def _member(p, y0, thr_on, thr_off, controller, t_out, atol, limits, states_out,
     sig_g = np.empty(n_c)
     mech = needs_mechanics(comp_signal)
     counters = np.zeros(3)
-    ring = np.full(CHATTER_EVENTS, -math.inf)
+    ring = np.empty(CHATTER_EVENTS)  # the last located events' times [s]
+    for i in range(CHATTER_EVENTS):  # a loop, not np.full, whose implementation takes ~0.4 s to compile
+        ring[i] = -math.inf
     n_located = 0
     k = np.empty((7, n))
     ys = np.empty(n)

@@ -206,10 +206,7 @@ def _member(p, y0, thr_on, thr_off, controller, t_out, atol, limits, states_out,
         ring[i] = -math.inf
     n_located = 0
     k = np.empty((7, n))
-    ys = np.empty(n)
-    yn = np.empty(n)
-    r5 = np.empty(n)
-    ye = np.empty(n)
+    ys, yn, r5, ye = np.empty(n), np.empty(n), np.empty(n), np.empty(n)  # the step loop's scratch vectors
     carry = fresh_carry()
     row = 0
     attached = load_neuron >= 0 and neurons[load_neuron] == 1

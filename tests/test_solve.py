@@ -162,6 +162,23 @@ def test_batch_of_different_stimuli_matches_single_runs():
         assert float(summary.i1i3_protraction_impulse_ns[k]) == float(one.i1i3_protraction_impulse_ns)
 
 
+def test_batch_of_stimuli_with_different_breakpoints_matches_single_runs():
+    # different numbers of breakpoints, one after the run's end, one at 0 and one not, one
+    # on the end itself: each member's segments are its own, as in a run of it alone
+    stimuli = [
+        _bite(2.0),
+        Stimulus([0.5, 1.0], [20.0, 0.0], [0.0, 20.0]),
+        Stimulus([0.0, 1.5, 2.0, 2.5, 9.0], [10.0, 20.0, 0.0, 20.0, 5.0], [0.0, 0.0, 20.0, 0.0, 20.0]),
+        Stimulus([0.0, 3.0], [20.0, 20.0], [0.0, 20.0]),
+    ]
+    batch = simulate(stimuli, **QS, duration=3.0, save=SaveAt(dt=1e-2))
+    for k, stim in enumerate(stimuli):
+        single = simulate(stim, **QS, duration=3.0, save=SaveAt(dt=1e-2))
+        np.testing.assert_array_equal(batch.x_m.values[k], single.x_m.values)
+        np.testing.assert_array_equal(batch.i2_hz.values[k], single.i2_hz.values)
+        assert float(batch.steps[k]) == float(single.steps)
+
+
 def test_summary_only_equals_full_summary():
     stimuli = [_bite(onset) for _, onset, _ in SAMPLE]
     params = [_sample_params(fo, hinge) for fo, _, hinge in SAMPLE]

@@ -8,7 +8,7 @@ import pytest
 
 from buccalmass.errors import InputError
 from buccalmass.params import SPECS
-from buccalmass.sweeps.run import chunk_size_for, sweep_duration
+from buccalmass.sweeps.run import DEFAULT_CHUNK, TASK_MULTIPLE, chunk_size_for, sweep_duration
 from buccalmass.timegrid import output_grid
 from buccalmass.sweeps.spec import check_out, design_table, member_stimulus, parse_spec
 
@@ -80,8 +80,14 @@ def test_default_duration_is_the_latest_end_of_any_member():
 
 
 def test_chunks_depend_on_the_sweep_only():
-    assert chunk_size_for(100_000) == 4096  # DEFAULT_CHUNK (ceil(100,000 / 16) = 6,250 is more)
-    assert chunk_size_for(300) == math.ceil(300 / 16)
+    # 100,000 / DEFAULT_CHUNK (4,096) is 25 tasks (ceil(100,000 / 16) = 6,250 members is more than
+    # DEFAULT_CHUNK), rounded up to a multiple of TASK_MULTIPLE (4): 28 chunks of ceil(100,000 / 28)
+    assert chunk_size_for(100_000) == math.ceil(100_000 / 28) == 3572
+    assert chunk_size_for(300) == math.ceil(300 / 16)  # MIN_TASKS, already a multiple of 4
+    # every summary-only sweep of more than 225 members: equal shares for 1, 2 or 4 workers
+    for n in range(226, 60_000, 97):
+        size = chunk_size_for(n)
+        assert size <= DEFAULT_CHUNK and -(-n // size) % TASK_MULTIPLE == 0, n
     # time courses: one variable's chunk at most 4 MiB
     assert chunk_size_for(100_000, 8501) * 8501 * 8 <= 4 * 2**20
     grid = output_grid(8.5, 1e-3)
@@ -184,6 +190,21 @@ def test_members_are_the_objects_the_checked_constructors_make(tmp_path):
         expected = Parameters.default().replace(i2_max_force=plan.table["i2_max_force"][k])
         np.testing.assert_array_equal(params[k].values, expected.values)
         assert not params[k].values.flags.writeable and not stimuli[k].time_s.flags.writeable
+
+
+def test_template_members_equal_the_parsed_pulses_when_breakpoints_coincide():
+    from buccalmass.sweeps.members import PulseTemplate
+
+    # an onset on I2's end or at 0 makes two breakpoints one; a member's levels are those of
+    # its own pulse string parsed with every check (parse_pulses)
+    template = "i2={f}@0-5;i1i3=20@{on}-8.5"
+    values = {"f": np.array([20.0, 7.5, 0.0, 30.0]), "on": np.array([5.0, 0.0, 3.25, 8.0])}
+    stimuli = PulseTemplate.parse(template).build(values, 4)
+    for k, stim in enumerate(stimuli):
+        ref = member_stimulus(template, {name: v[k] for name, v in values.items()})
+        for column in ("time_s", "i2_hz", "i1i3_hz"):
+            np.testing.assert_array_equal(getattr(stim, column), getattr(ref, column))
+            assert not getattr(stim, column).flags.writeable
 
 
 def test_design_check_names_the_bad_member():

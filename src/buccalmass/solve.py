@@ -263,26 +263,49 @@ def _output_grid(duration: float, dt: float) -> np.ndarray:
 
 
 def _segments(stimuli, duration: float, n: int):
-    """Segment boundaries [s] (padded with the duration) and frequencies [Hz] per member."""
-    cuts = []
-    ends = np.array([0.0, duration])
-    for s in stimuli:
-        # the breakpoints strictly inside (0, duration): sorted and distinct (Stimulus checks it)
-        interior = s.time_s[(s.time_s > 0) & (s.time_s < duration)]
-        e = np.concatenate((ends[:1], interior, ends[1:]))
-        cuts.append((e, *s.frequencies_at(e[:-1])))
-    if len(cuts) == 1:  # one stimulus: its own arrays, no padding
-        e, a, b = cuts[0]
-        one = (e[None, :], a[None, :], b[None, :], np.array([e.size - 1], dtype=np.int64))
+    """Segment boundaries [s] (padded with the duration) and frequencies [Hz] per member.
+
+    Member i's boundaries are 0, its breakpoints strictly inside (0, ``duration``), then
+    ``duration``; segment j's frequencies are those in force from its first boundary on
+    (:meth:`Stimulus.frequencies_at`).  Many stimuli are handled as one padded array (their
+    breakpoints sorted and distinct, which :class:`Stimulus` checks): no per-member NumPy calls.
+    """
+    if len(stimuli) == 1:  # one stimulus: its own arrays, no padding
+        s = stimuli[0]
+        e = np.concatenate(([0.0], s.time_s[(s.time_s > 0) & (s.time_s < duration)], [duration]))
+        one = (e[None, :], *(f[None, :] for f in s.frequencies_at(e[:-1])), np.array([e.size - 1], dtype=np.int64))
         return tuple(np.repeat(v, n, 0) for v in one) if n > 1 else one
-    m = max(e.size for e, _, _ in cuts)
-    edges = np.full((len(cuts), m), duration)
-    f_i2 = np.zeros((len(cuts), m - 1))
-    f_i1i3 = np.zeros((len(cuts), m - 1))
-    n_seg = np.empty(len(cuts), dtype=np.int64)
-    for i, (e, a, b) in enumerate(cuts):
-        edges[i, : e.size], f_i2[i, : a.size], f_i1i3[i, : b.size], n_seg[i] = e, a, b, e.size - 1
-    return edges, f_i2, f_i1i3, n_seg
+    t, l_i2, l_i1i3 = _stacked(stimuli)  # members x breakpoints, padded with +inf (time) and 0 (levels)
+    rows = np.arange(t.shape[0])[:, None]
+    start = np.count_nonzero(t <= 0.0, axis=1)  # breakpoints at or before 0: the one in force at 0 is start - 1
+    count = np.count_nonzero((t > 0.0) & (t < duration), axis=1)  # contiguous from ``start`` (sorted)
+    slots = np.arange(int(count.max()))[None, :]
+    inside = slots < count[:, None]
+    at = np.minimum(start[:, None] + slots, t.shape[1] - 1)
+    edges = np.full((t.shape[0], slots.size + 2), duration)
+    edges[:, 0] = 0.0
+    edges[:, 1:-1] = np.where(inside, t[rows, at], duration)
+    freqs = []
+    for level in (l_i2, l_i1i3):
+        f = np.zeros((t.shape[0], slots.size + 1))
+        f[:, 0] = np.where(start > 0, level[rows[:, 0], np.maximum(start - 1, 0)], 0.0)
+        f[:, 1:] = np.where(inside, level[rows, at], 0.0)
+        freqs.append(f)
+    return edges, freqs[0], freqs[1], (count + 1).astype(np.int64)
+
+
+def _stacked(stimuli) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The stimuli's breakpoint times [s], I2 and I1/I3 levels [Hz] as members x breakpoints
+    arrays; shorter stimuli padded with +inf times and 0-Hz levels."""
+    sizes = np.fromiter((s.time_s.size for s in stimuli), dtype=np.int64, count=len(stimuli))
+    k = int(sizes.max())
+    out = (np.full((sizes.size, k), np.inf), np.zeros((sizes.size, k)), np.zeros((sizes.size, k)))
+    for size in np.unique(sizes):  # one np.stack per breakpoint count (a template's members share one)
+        which = np.flatnonzero(sizes == size)
+        group = [stimuli[i] for i in which]
+        for array, name in zip(out, ("time_s", "i2_hz", "i1i3_hz")):
+            array[which, :size] = np.stack([getattr(s, name) for s in group])
+    return out
 
 
 @njit(cache=True, nogil=True)

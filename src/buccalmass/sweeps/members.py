@@ -142,15 +142,37 @@ class PulseTemplate:
             n stimuli, as :func:`buccalmass.stimulus.square_pulses` builds them.
         """
         fields = self.fields(values, n)
-        out = []
-        for k in range(n):
-            pulses = [(m, f[k], a[k], b[k]) for m, f, a, b in fields]
-            t = np.array(sorted({0.0, *(p[2] for p in pulses), *(p[3] for p in pulses)}))
-            levels = {"i2": np.zeros(t.size), "i1i3": np.zeros(t.size)}
-            for m, f, a, b in pulses:  # as square_pulses: the level from each pulse's start to its end
-                levels[m][(t >= a) & (t < b)] = f
-            out.append(_trusted(Stimulus, time_s=t, i2_hz=levels["i2"], i1i3_hz=levels["i1i3"]))
-        return out
+        times, counts = _breakpoints([a for _, _, a, _ in fields] + [b for _, _, _, b in fields], n)
+        levels = {"i2": np.zeros(times.shape), "i1i3": np.zeros(times.shape)}
+        for m, f, a, b in fields:  # as square_pulses: the level from each pulse's start to its end
+            on = (times >= a[:, None]) & (times < b[:, None])
+            levels[m] = np.where(on, f[:, None], levels[m])
+        return [_trusted(Stimulus, time_s=times[k, :c], i2_hz=levels["i2"][k, :c], i1i3_hz=levels["i1i3"][k, :c])
+                for k, c in enumerate(counts.tolist())]
+
+
+def _breakpoints(ends: list[np.ndarray], n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Each member's breakpoints: 0 and the pulses' starts and ends, sorted and distinct [s].
+
+    Parameters
+    ----------
+    ends : list of numpy.ndarray
+        The pulses' starts and ends, each shape (n,) [s].
+    n : int
+        Number of members.
+
+    Returns
+    -------
+    times : numpy.ndarray
+        Shape (n, k): member k's breakpoints first, in increasing order, then +inf [s].
+    counts : numpy.ndarray
+        Breakpoints per member, shape (n,) [-].
+    """
+    t = np.sort(np.column_stack([np.zeros(n), *ends]), axis=1)
+    repeat = np.zeros(t.shape, dtype=bool)
+    repeat[:, 1:] = t[:, 1:] == t[:, :-1]
+    t[repeat] = np.inf
+    return np.sort(t, axis=1), t.shape[1] - np.count_nonzero(repeat, axis=1)
 
 
 def check_design(spec, table: Mapping[str, np.ndarray]) -> None:

@@ -39,15 +39,19 @@ from . import store as st
 
 __all__ = ["solve_members", "compute_chunk", "run_sweep", "chunk_size_for", "SweepJob", "sweep_duration", "DEFAULT_CHUNK"]
 
-#: Members per task (and per zarr chunk) of a summary-only sweep.  Chosen by measurement
-#: (benchmarks/sweep.py --chunk-sizes, docs/sweeps.md): at 100,000 members on 2 idle cores the
-#: whole command ran at 0.72 of in-process throughput with 1,024 (median of 3) and 0.81-0.89
-#: with 4,096; a task of 4,096 runs about 1.5 s on one core, so the per-task cost (scheduling,
-#: the client's and scheduler's share of the same cores, opening the store, writing) is small,
-#: and the tail (the last task running while the other worker idles) stays short.
+#: Members per task (and per zarr chunk) of a summary-only sweep, at most.  Chosen by measurement
+#: (benchmarks/sweep.py --chunk-sizes, docs/sweeps.md "Throughput"): a task of about 4,000
+#: members runs about 2 s on one core, so the per-task cost (scheduling, the client's and
+#: scheduler's share of the same cores, opening the store, writing) is small, while 1,024 gave
+#: a lower throughput on 2 cores.
 DEFAULT_CHUNK = 4096
 #: At least this many tasks per sweep, so small sweeps still spread over the workers.
 MIN_TASKS = 16
+#: The number of tasks is a multiple of this (the chunks shrunk to match): with 1, 2 or 4
+#: workers every worker then gets the same number of equal tasks, and none idles through the
+#: last one while another computes it.  A function of the sweep only, never of the cluster, so
+#: that a resumed run cuts the same chunks.
+TASK_MULTIPLE = 4
 #: Bytes of one time-course chunk (one variable) at most, which bounds a task's memory.
 TIME_COURSE_CHUNK_BYTES = 4 * 2**20
 #: Retries of a task that raised (a dead worker's task is rerun by the scheduler anyway).
@@ -69,11 +73,16 @@ def chunk_size_for(n_members: int, n_times: int | None = None) -> int:
     -------
     int
         Members per chunk, >= 1: at most ``DEFAULT_CHUNK``, small enough for ``MIN_TASKS``
-        tasks, and with time courses at most ``TIME_COURSE_CHUNK_BYTES`` per course.
+        tasks, with time courses at most ``TIME_COURSE_CHUNK_BYTES`` per course; then shrunk
+        so that the number of chunks is a multiple of ``TASK_MULTIPLE`` where whole members
+        allow it (every summary-only sweep of more than 225 members).
     """
     size = min(DEFAULT_CHUNK, max(1, math.ceil(n_members / MIN_TASKS)))
     if n_times:
         size = min(size, max(1, TIME_COURSE_CHUNK_BYTES // (8 * n_times)))
+    tasks = -(-n_members // size)
+    tasks = min(max(n_members, 1), -(-tasks // TASK_MULTIPLE) * TASK_MULTIPLE)
+    size = max(1, math.ceil(n_members / tasks))
     return size
 
 

@@ -102,18 +102,17 @@ def check_members(status, message, time, courses, P, integration_error=None) -> 
     numpy.ndarray
         Indices of the members that failed.
     """
-    for b in np.flatnonzero(status == "ok"):
-        reason = _check_one(b, time, courses, P[b], integration_error)
-        if reason is not None:
-            status[b], message[b] = reason
-    for b in np.flatnonzero(status == "ok"):
-        message[b] = "integration succeeded and passed the self-checks"
-    return np.flatnonzero(status != "ok")
+    if courses is not None:  # without samples there is nothing to check
+        for b in np.flatnonzero(status == "ok"):
+            reason = _check_one(b, time, courses, P[b], integration_error)
+            if reason is not None:
+                status[b], message[b] = reason
+    ok = status == "ok"
+    message[ok] = "integration succeeded and passed the self-checks"
+    return np.flatnonzero(~ok)
 
 
 def _check_one(b, time, courses, p, integration_error):
-    if courses is None:
-        return None
     for name, values in courses.items():
         bad = np.flatnonzero(~np.isfinite(values[b]))
         if bad.size:

@@ -272,8 +272,17 @@ def _segments(stimuli, duration: float, n: int):
     """
     if len(stimuli) == 1:  # one stimulus: its own arrays, no padding
         s = stimuli[0]
-        e = np.concatenate(([0.0], s.time_s[(s.time_s > 0) & (s.time_s < duration)], [duration]))
-        one = (e[None, :], *(f[None, :] for f in s.frequencies_at(e[:-1])), np.array([e.size - 1], dtype=np.int64))
+        t = s.time_s
+        start = int(np.count_nonzero(t <= 0.0))  # as below, for one row
+        count = int(np.count_nonzero((t > 0.0) & (t < duration)))
+        e = np.empty(count + 2)
+        e[0], e[1:-1], e[-1] = 0.0, t[start:start + count], duration
+        freqs = []
+        for level in (s.i2_hz, s.i1i3_hz):
+            f = np.empty(count + 1)
+            f[0], f[1:] = level[start - 1] if start else 0.0, level[start:start + count]
+            freqs.append(f[None, :])
+        one = (e[None, :], *freqs, np.array([count + 1], dtype=np.int64))
         return tuple(np.repeat(v, n, 0) for v in one) if n > 1 else one
     t, l_i2, l_i1i3 = _stacked(stimuli)  # members x breakpoints, padded with +inf (time) and 0 (levels)
     rows = np.arange(t.shape[0])[:, None]
@@ -454,10 +463,11 @@ def final_state_summary(y: np.ndarray, P) -> dict:
         ``final_x_bml`` [BML], ``final_act_i2``, ``final_act_i1i3`` (Act, eq 6c) [-],
         ``final_maxwell_force_n`` [N], per member.
     """
-    a0 = np.asarray(P["activation_offset"])
+    fields = P.view(np.ndarray)  # plain field views (a recarray's own indexing costs microseconds per field)
+    a0 = fields["activation_offset"]
     act = lambda a: np.minimum(np.maximum(a - a0, 0.0), 1.0)  # [1] eq 6c (np.clip's value, without its dispatch)
     return {
-        "final_x_bml": (y[:, S_X] - np.asarray(P["rest_position"])) / np.asarray(P["buccal_mass_length"]),
+        "final_x_bml": (y[:, S_X] - fields["rest_position"]) / fields["buccal_mass_length"],
         "final_act_i2": act(y[:, S_A_I2]),
         "final_act_i1i3": act(y[:, S_A_I1I3]),
         "final_maxwell_force_n": y[:, S_FM].copy(),

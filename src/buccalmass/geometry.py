@@ -27,6 +27,8 @@ from typing import NamedTuple
 from numba import njit
 
 __all__ = [
+    "RING_STEP_RTOL",
+    "ring_solve",
     "ring_radii",
     "ring_radius_slopes",
     "i2_geometry",
@@ -57,12 +59,92 @@ def tube_radius(major_radius: float, ring_volume: float) -> float:
     return math.sqrt(ring_volume / (2.0 * _PI * _PI * major_radius))  # [1] eq 2
 
 
+#: The ring's solve stops after a Halley step smaller than this fraction of Y [-]: the error
+#: left is at most (1e-6)**3 Y = 1e-18 Y, far below Y's rounding (docs/model.md, "Ring solve").
+RING_STEP_RTOL = 1e-6
+
+
+@njit(cache=True, inline="always")
+def ring_solve(x: float, sphere_radius: float, ring_volume: float) -> tuple[float, float, int]:
+    """Major and tube radii (Y, r) of the ring for a sphere at ``x`` [m], and the solve's work.
+
+    Solves g(Y) = X**2 + Y**2 - (R + r(Y))**2 = 0 (eq 1 with r from eq 2) by Halley's
+    method, kept inside a bracket [lo, hi] with g(lo) < 0 < g(hi) (bisection when a step
+    leaves it); g is increasing in Y, so the root is unique.  The start is the ring with
+    its resting tube, Y = sqrt((R + r(R))**2 - X**2); once the sphere's centre is more than
+    R from the ring's plane (|X| > R) it is kept between two bounds of the root from eqs 1
+    and 2 (the closing ring).  The solve stops after a step below ``RING_STEP_RTOL`` Y.  The
+    bounds, the convergence and the residual this leaves are derived in docs/model.md,
+    "Ring solve".
+
+    Parameters
+    ----------
+    x : float
+        Sphere position X [m] (centre of the sphere relative to the ring's plane).
+    sphere_radius : float
+        R [m].
+    ring_volume : float
+        V_I1I3 [m^3].
+
+    Returns
+    -------
+    y : float
+        Major radius Y [m].
+    r : float
+        Tube radius r [m].
+    evaluations : int
+        Evaluations of g the solve took [-].
+    """
+    R = sphere_radius
+    r_rest = tube_radius(R, ring_volume)  # [1] eq 2 at Y = R
+    # Bracket: g(lo) < 0 for Y -> 0 (r -> inf); g(hi) > 0 for Y = R + r(R) + |X|.
+    lo = 0.0
+    hi = R + r_rest + abs(x)
+    y = math.sqrt(max((R + r_rest) ** 2 - x * x, 0.0))  # [1] eq 1 with the resting tube r(R)
+    r_closed = abs(x) - R
+    if r_closed > 0.0:
+        # Past the sphere's equator the ring closes: r > |X| - R (eq 1), so eq 2 bounds Y from
+        # above; eq 1 at that bound bounds r from above, and eq 2 then Y from below.
+        y_up = min(hi, ring_volume / (2.0 * _PI * _PI * r_closed * r_closed))  # [1] eqs 1, 2
+        r_up = math.sqrt(x * x + y_up * y_up) - R  # [1] eq 1
+        y = min(y_up, max(y, ring_volume / (2.0 * _PI * _PI * r_up * r_up)))  # [1] eq 2
+    collapsed = 1e-15 * (R + r_rest)  # a bracket this narrow is the root (Y < R + r(R) always)
+    evaluations = 0
+    for _ in range(100):
+        r = tube_radius(y, ring_volume)  # [1] eq 2
+        s = R + r
+        g = x * x + y * y - s * s  # [1] eq 1
+        evaluations += 1
+        if g == 0.0:
+            break
+        if g > 0.0:
+            hi = y
+        else:
+            lo = y
+        dg = 2.0 * y + s * r / y  # dg/dY with dr/dY = -r/(2Y)
+        d2g = 2.0 - r * (r + 3.0 * s) / (2.0 * y * y)  # d2g/dY2
+        step = -g / dg  # Newton
+        damping = 1.0 + 0.5 * step * d2g / dg
+        if damping > 0.5:
+            step /= damping  # Halley
+        y_new = y + step
+        if abs(step) <= RING_STEP_RTOL * y:
+            y = y_new
+            break
+        if not (lo < y_new < hi):
+            y_new = 0.5 * (lo + hi)
+        if abs(y_new - y) <= collapsed:
+            y = y_new
+            break
+        y = y_new
+    return y, tube_radius(y, ring_volume), evaluations
+
+
 @njit(cache=True)
 def ring_radii(x: float, sphere_radius: float, ring_volume: float) -> tuple[float, float]:
     """Major and tube radii (Y, r) of the ring for a sphere at ``x`` [m] → ([m], [m]).
 
-    Solves g(Y) = X**2 + Y**2 - (R + r(Y))**2 = 0 (eq 1 with r from eq 2) by
-    safeguarded Newton iteration; g is increasing in Y, so the root is unique.
+    The roots of eq 1 with r from eq 2 (:func:`ring_solve`, without its count).
 
     Parameters
     ----------
@@ -80,27 +162,8 @@ def ring_radii(x: float, sphere_radius: float, ring_volume: float) -> tuple[floa
     r : float
         Tube radius r [m].
     """
-    R = sphere_radius
-    # Bracket: g(lo) < 0 for Y -> 0 (r -> inf); g(hi) > 0 for Y = R + r(R) + |X|.
-    lo = 0.0
-    hi = R + tube_radius(R, ring_volume) + abs(x)
-    y = min(hi, max(1e-12, math.sqrt(max((R + tube_radius(R, ring_volume)) ** 2 - x * x, 1e-12 * R * R))))
-    for _ in range(100):
-        r = tube_radius(y, ring_volume)
-        g = x * x + y * y - (R + r) ** 2
-        if g > 0.0:
-            hi = y
-        else:
-            lo = y
-        dg = 2.0 * y + (R + r) * r / y  # dg/dY with dr/dY = -r/(2Y)
-        y_new = y - g / dg
-        if not (lo < y_new < hi):
-            y_new = 0.5 * (lo + hi)
-        if abs(y_new - y) <= 1e-15 * R:
-            y = y_new
-            break
-        y = y_new
-    return y, tube_radius(y, ring_volume)
+    y, r, _ = ring_solve(x, sphere_radius, ring_volume)
+    return y, r
 
 
 @njit(cache=True, inline="always")

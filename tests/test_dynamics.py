@@ -178,3 +178,77 @@ def test_factored_muscle_forces_equal_the_tension_form(params):
         assert g_i1i3 == pytest.approx(f_i1i3, rel=1e-12, abs=1e-15)
 
     check()
+
+
+# ---------------------------------------------------------------- the velocity root-find
+U = 2.0**-53  # unit roundoff of float64
+
+
+def _velocity_cases(params):
+    """States across the model's range (X -6..7 mm, activations 0..1, F_M -0.3..0.3 N, F_oI2 x
+    0.5..3, external loads 0..0.05 N), the velocity solve's answer and its branch's g(v) [N]."""
+    from buccalmass.dynamics import quasi_static_velocity_solve
+    from buccalmass.hinge import hinge_elastic_force
+    from buccalmass.muscle import force_velocity
+
+    rng = np.random.default_rng(23)
+    records = [params.replace(i2_max_force=params["i2_max_force"] * f).record for f in (0.5, 1.0, 3.0)]
+    acts = np.r_[0.0, 0.0, 0.02, 1.0, rng.uniform(0, 1, 4)]
+    for i in range(1500):
+        p = records[i % 3]
+        x, fm = rng.uniform(-6e-3, 7e-3), rng.uniform(-0.3, 0.3)
+        a2, a13 = rng.choice(acts), rng.choice(acts)
+        lp, lr = (0.0, 0.0) if i % 4 else (rng.uniform(0, 0.05), rng.uniform(0, 0.05))
+        lh = lr + (0.0 if i % 8 else 0.02)
+        st = muscle_state(x, a2, a13, p)
+        v, evaluations = quasi_static_velocity_solve(st, x, fm, lp, lr, lh, p)
+        if v == 0.0 or not math.isfinite(v):
+            continue
+        elastic = hinge_elastic_force(x - p.hinge_zero_position, 1.0, p) - lp if v > 0 else hinge_elastic_force(x - p.hinge_zero_position, 0.0, p) - lr
+
+        def g(u, st=st, p=p, elastic=elastic, fm=fm):
+            f_i2, f_i1i3 = muscle_axial_forces(st, u, p)
+            return f_i2 + f_i1i3 - elastic - p.hinge_e1 * u - fm
+
+        h = (p.force_velocity_h1, p.force_velocity_h2, p.force_velocity_h3)
+        size = (abs(st.c_active_i2 * force_velocity(st.k_i2 * v, p.i2_optimal_length, *h)) + abs(st.c_passive_i2)
+                + abs(st.c_active_i1i3 * force_velocity(st.k_i1i3 * v, p.i1i3_optimal_length, *h)) + abs(st.c_passive_i1i3)
+                + abs(elastic) + abs(p.hinge_e1 * v) + abs(fm))
+        yield v, evaluations, g, size
+
+
+def test_velocity_residual_is_at_float64_rounding(params):
+    """|g(v)| <= 12 u T at the returned v, T the sum of the magnitudes of g's terms [N]: g's own
+    evaluation errs by 11 u T (force-velocity's five roundings and the terms' products, 7 u of the
+    muscle terms; the sums 4 u T), v's rounding adds |g'| u |v| < u T; the Newton step the solve
+    ends on (<= 1e-13 |v|) leaves an error quadratic in it, far below both.  Measured: 1.9 u T
+    (a Newton solve that bisected a root its step had rounded onto: 571 u T)."""
+    worst = 0.0
+    for v, _, g, size in _velocity_cases(params):
+        worst = max(worst, abs(g(v)) / (U * size))
+    assert worst <= 12.0
+
+
+def test_velocity_equals_an_independent_solve(params):
+    """Brent's method (SciPy) on the same g to its tightest tolerance (4 eps): within 1e-13 |v|,
+    or g's rounding over its slope (12 u T / |g'|) where that is larger (slow roots: |v| small)."""
+    from scipy.optimize import brentq
+
+    n = 0
+    for v, _, g, size in _velocity_cases(params):
+        end = 2.0 * v
+        while g(end) * math.copysign(1.0, v) > 0.0:
+            end *= 2.0
+        ref = brentq(g, 0.0, end, xtol=1e-300, rtol=8.9e-16, maxiter=400)
+        slope = abs(g(v + 1e-9 * abs(v)) - g(v - 1e-9 * abs(v))) / (2e-9 * abs(v))
+        assert abs(v - ref) <= max(1e-13 * abs(ref), 12 * U * size / slope), (v, ref)
+        n += 1
+    assert n > 1000  # most states move (the rest: stuck, v = 0)
+
+
+def test_velocity_solve_takes_few_evaluations(params):
+    """Measured from this code on these states: 5.9 force evaluations on average after g(0), at most
+    10 (with the first Newton step capped at 1e-6 m/s and widened 4x per step: 12.0, at most 53)."""
+    counts = np.array([evaluations for _, evaluations, _, _ in _velocity_cases(params)])
+    assert counts.max() <= 10
+    assert counts.mean() <= 6.2

@@ -52,6 +52,7 @@ __all__ = [
     "quasi_static_velocity",
     "quasi_static_velocity_loaded",
     "quasi_static_velocity_of_state",
+    "quasi_static_velocity_solve",
     "rhs_full",
     "rhs_quasi_static",
     "rhs_quasi_static_loaded",
@@ -217,46 +218,60 @@ def net_force(x: float, v: float, act_i2: float, act_i1i3: float, maxwell_force:
     return f_i2 + f_i1i3 + f_hinge
 
 
+#: Widest first bracket of the velocity solve when the linearised solution is of no use [m/s].
+_FIRST_WIDENING = 1e-6
+
+
 @njit(cache=True)
 def _solve_branch(state, x, maxwell_force, elastic, sign, g0, p):
-    """Root of the net force for velocities of sign ``sign`` on one hinge branch.
+    """Root of the net force for velocities of sign ``sign`` on one hinge branch → (v [m/s], evaluations [-]).
 
     g(v) = f_I2(v) + f_I1I3(v) - elastic - E1 v - F_M, with g(0) = ``g0`` of the
-    sign ``sign``; g decreases with v.  Newton's method from v = 0, kept inside
-    a bracket that is widened geometrically until it holds the root (on each
-    branch the muscle terms are convex for v > 0 and concave for v < 0, so the
-    Newton iterates approach the root from one side), bisection as a fallback.
+    sign ``sign``; g decreases with v.  Newton's method from v = 0, whose first step is the
+    linearised solution -g(0)/g'(0), taken whole (on each branch the muscle terms are convex
+    for v > 0 and concave for v < 0, so the Newton iterates approach the root from one side);
+    from there a bracket is widened geometrically, never more than 4x past the last point with
+    the sign of g0, until it holds the root, bisection as a fallback.  It ends on a Newton step
+    below 1e-16 m/s + 1e-13 |v|, tested before the bracket (a converged step that rounds onto
+    the bracket's end is not bisected), or on a bisection step that small.  ``evaluations``
+    counts the evaluations of the muscle forces after g(0).
     """
     e1 = p.hinge_e1
     lo = 0.0  # g(lo) has the sign of ``sign``
     hi = math.nan  # g(hi) has the opposite sign, once found
     v = 0.0
     g = g0
+    widen = _FIRST_WIDENING
+    evaluations = 0
     for _ in range(200):
         slope = muscle_axial_force_slope(state, v, p) - e1
         step = -g / slope if slope < 0.0 else math.inf
         v_new = v + step
+        if abs(step) <= 1e-16 + 1e-13 * abs(v_new):
+            return v_new, evaluations
         if math.isnan(hi):
-            # widen: never more than 4x past the last point with the sign of g0
-            limit = sign * max(4.0 * abs(lo), 1e-6)
+            if v == 0.0 and sign * step > 0.0 and abs(step) <= MAX_SPEED:
+                widen = abs(step)  # the linearised solution
+            limit = sign * max(4.0 * abs(lo), widen)
             if not (sign * v_new > 0.0) or abs(v_new) > abs(limit):
                 v_new = limit
         elif not (min(lo, hi) < v_new < max(lo, hi)):
             v_new = 0.5 * (lo + hi)
         if abs(v_new - v) <= 1e-16 + 1e-13 * abs(v_new):
-            return v_new
+            return v_new, evaluations
         v = v_new
         if abs(v) > MAX_SPEED:
-            return math.nan
+            return math.nan, evaluations
         f_i2, f_i1i3 = muscle_axial_forces(state, v, p)
+        evaluations += 1
         g = f_i2 + f_i1i3 - elastic - e1 * v - maxwell_force
         if g == 0.0:
-            return v
+            return v, evaluations
         if g * sign > 0.0:
             lo = v
         else:
             hi = v
-    return v
+    return v, evaluations
 
 
 @njit(cache=True)
@@ -371,6 +386,38 @@ def quasi_static_velocity_of_state(state, x: float, maxwell_force: float, load_p
     float
         The balancing velocity [m/s] (as :func:`quasi_static_velocity`).
     """
+    return quasi_static_velocity_solve(state, x, maxwell_force, load_protracting, load_retracting, load_hold, p)[0]
+
+
+@njit(cache=True, inline="always")
+def quasi_static_velocity_solve(state, x: float, maxwell_force: float, load_protracting: float, load_retracting: float,
+                                load_hold: float, p) -> tuple[float, int]:
+    """:func:`quasi_static_velocity_of_state` and the work of its root-find.
+
+    Parameters
+    ----------
+    state : MuscleState
+        The velocity-independent muscle terms at X (:func:`buccalmass.forces.muscle_state`).
+    x : float
+        Sphere position X [m], anterior positive.
+    maxwell_force : float
+        Maxwell force F_M of the hinge [N].
+    load_protracting : float
+        External axial force while the sphere protracts [N], anterior positive.
+    load_retracting : float
+        External axial force while it retracts [N].
+    load_hold : float
+        Largest reaction against retraction at rest [N] (static friction).
+    p : numpy.record
+        Parameter record (:attr:`buccalmass.params.Parameters.record`, SI units).
+
+    Returns
+    -------
+    v : float
+        The balancing velocity [m/s] (as :func:`quasi_static_velocity`).
+    evaluations : int
+        Evaluations of the muscle forces at v != 0 the root-find took [-] (0 in the stick zone).
+    """
     xh = x - p.hinge_zero_position
     elastic_p = hinge_elastic_force(xh, 1.0, p) - load_protracting  # the load acts like a (negative) spring force
     elastic_r = hinge_elastic_force(xh, 0.0, p)
@@ -387,7 +434,7 @@ def quasi_static_velocity_of_state(state, x: float, maxwell_force: float, load_p
     if retract:
         g0 = f_minus - load_hold + load_retracting  # kinetic value once it slips (< 0: load_retracting <= load_hold)
         return _solve_branch(state, x, maxwell_force, elastic_r - load_retracting, -1.0, g0, p)
-    return 0.0
+    return 0.0, 0
 
 
 @njit(cache=True)

@@ -80,20 +80,32 @@ def test_rest_is_an_equilibrium(params):
     assert np.max(np.abs(run.x_bml.values)) < 1e-12
 
 
-def test_long_time_limit_is_the_static_equilibrium(params):
-    # held stimulation settles where the axial forces balance at v = 0 with the Maxwell
-    # element relaxed (equilibrium = long-time limit); its time constant c/S1 is ~13 s
+@pytest.mark.parametrize("rtol", [1e-6, 1e-8])
+def test_long_time_limit_is_the_static_equilibrium(params, rtol):
+    """Held stimulation settles where the axial forces balance at v = 0 with the Maxwell element
+    relaxed (equilibrium = long-time limit); its time constant c/S1 is ~13 s, so after 300 s the
+    Maxwell force is below 1e-9 of its peak.
+
+    The sphere creeps up to x_eq on the protraction branch and sticks (f+ <= 0 <= f-) wherever
+    the step that reaches x_eq leaves it: the end's offset from x_eq is the integration's global
+    error in X, not the model's.  Its local tolerance per step is rtol (|X| + 1 cm)
+    (solvers.Tolerances); the bound is 10 of them.  Measured (x_end - x_eq over that tolerance):
+    0.5 at rtol 1e-6 and 0.007 at 1e-8 here; the root-finds of the ring and the velocity changed
+    in their last bits moved it between 0.5 and 9.4 at 1e-6 (1e-7: 0.23 for each), so a bound
+    tighter than the tolerance tests those bits, not the equilibrium."""
     from scipy.optimize import brentq
 
     from buccalmass.analysis.static import activation_after
     from buccalmass.dynamics import net_force
+    from buccalmass.solvers import STATE_SCALE
 
     p = params.record
     act = activation_after(20.0, 1e4, p, "i2")  # steady-state Act at 20 Hz
     x_eq = brentq(lambda x: net_force(x, 0.0, act, 0.0, 0.0, 1.0, p), -2e-3, 6e-3, xtol=1e-14)
     # the compiled solver (the quasi-static form's default; 300 s with SciPy's DOP853 take ~1.5 s)
-    run = simulate(parse_pulses("i2=20@0-300"), params, form="quasi-static", save=SaveAt(dt=0.1))
-    assert float(run.x_m[-1]) == pytest.approx(x_eq, abs=1e-7)
+    run = simulate(parse_pulses("i2=20@0-300"), params, form="quasi-static", save=SaveAt(dt=0.1), tolerances=Tolerances(rtol))
+    local_tolerance = rtol * (abs(x_eq) + STATE_SCALE[0])  # [m]
+    assert abs(float(run.x_m[-1]) - x_eq) <= 10 * local_tolerance
     assert abs(float(run.v_m_s[-1])) < 1e-9
 
 

@@ -72,12 +72,14 @@ def test_residuals_of_eqs_1_and_2_are_at_float64_rounding(label, R, V, xs):
 
 
 def test_evaluations_stay_few():
-    """Measured from this code: at most 5 evaluations of g over the default grid (2.3 on average
-    over the sphere's travel), at most 8 anywhere in the parameter box (old start: up to 90)."""
+    """Measured from this code: at most 5 evaluations of g over the default grid, 2.1 on average
+    over the sphere's travel (at most 3), at most 6 on these grids at the corners of the ranges
+    (8 on grids of 2,001 points).  The Newton solve from the resting estimate alone took 14.6 on
+    average over -4..10 mm and up to 90 at the corners."""
     counts = np.array([ring_solve(float(x), R_DEFAULT, V_DEFAULT)[2] for x in _default_grid()])
     assert counts.max() <= 5
     travel = np.linspace(-4.3e-3, 5.3e-3, 961)
-    assert np.mean([ring_solve(float(x), R_DEFAULT, V_DEFAULT)[2] for x in travel]) <= 2.6
+    assert np.mean([ring_solve(float(x), R_DEFAULT, V_DEFAULT)[2] for x in travel]) <= 2.4
     for r, v in CORNERS:
         assert max(ring_solve(float(x), r, v)[2] for x in _corner_grid(r, v)) <= 8, (r, v)
 

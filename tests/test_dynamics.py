@@ -90,9 +90,10 @@ def test_long_time_limit_is_the_static_equilibrium(params, rtol):
     the step that reaches x_eq leaves it: the end's offset from x_eq is the integration's global
     error in X, not the model's.  Its local tolerance per step is rtol (|X| + 1 cm)
     (solvers.Tolerances); the bound is 10 of them.  Measured (x_end - x_eq over that tolerance):
-    0.5 at rtol 1e-6 and 0.007 at 1e-8 here; the root-finds of the ring and the velocity changed
-    in their last bits moved it between 0.5 and 9.4 at 1e-6 (1e-7: 0.23 for each), so a bound
-    tighter than the tolerance tests those bits, not the equilibrium."""
+    2.4 at rtol 1e-6 and 2.5 at 1e-8 here; six variants of the ring's and the velocity's
+    root-finds that differ in their last bits gave 0.5-9.4 at 1e-6, 2.3-2.4 at 1e-7, 0.3-2.5 at
+    1e-8 and 0.1-1.2 at 1e-10 (docs/performance.md), so a bound tighter than the tolerance tests
+    those bits, not the equilibrium."""
     from scipy.optimize import brentq
 
     from buccalmass.analysis.static import activation_after

@@ -113,3 +113,12 @@ def test_root_equals_an_independent_solve(label, R, V, xs):
         allowed = max(1e-13 * ref, 11 * U * (R + r) ** 2 / slope)
         assert abs(y - ref) <= allowed, (label, x, y, ref, abs(y / ref - 1))
 
+
+
+def test_a_sphere_at_any_distance_gives_a_ring_and_nan_stays_nan():
+    """Far past the sphere's travel (a diverging trial step) the solve returns a positive finite
+    Y instead of dividing by zero; NaN in, NaN out."""
+    for x in (1e100, 1e300, math.inf, -math.inf):
+        y, r = ring_radii(x, R_DEFAULT, V_DEFAULT)
+        assert 0.0 < y < 1e-100 and math.isfinite(r), x
+    assert all(math.isnan(v) for v in ring_radii(math.nan, R_DEFAULT, V_DEFAULT))

@@ -108,6 +108,7 @@ def ring_solve(x: float, sphere_radius: float, ring_volume: float) -> tuple[floa
         y_up = min(hi, ring_volume / (2.0 * _PI * _PI * r_closed * r_closed))  # [1] eqs 1, 2
         r_up = math.sqrt(x * x + y_up * y_up) - R  # [1] eq 1
         y = min(y_up, max(y, ring_volume / (2.0 * _PI * _PI * r_up * r_up)))  # [1] eq 2
+    y = max(y, 1e-150)  # Y**2 a normal float: no division by zero however far X is (|X| > 1e70 m)
     collapsed = 1e-15 * (R + r_rest)  # a bracket this narrow is the root (Y < R + r(R) always)
     evaluations = 0
     for _ in range(100):

@@ -21,8 +21,12 @@ __all__ = ["fit_replicates", "FD_STEP"]
 #: Finite-difference step in scaled parameters (fraction of the bounds' width) [-].
 FD_STEP = 3e-3
 #: Largest numbers of residual evaluations of ``least_squares``: the stacked refinement of the
-#: best starts, the polish of the best one, each profile round [-].
-MAX_NFEV_LOCAL, MAX_NFEV_POLISH, MAX_NFEV_PROFILE = 60, 40, 40
+#: best starts, the polish of the best one, each profile round [-].  The polish may need more
+#: than the refinement: it starts where the stacked refinement (one trust region for all
+#: starts) left the best one, which can be the floor of a narrow valley (the two-trace
+#: ``infer`` test, tests/test_inference.py, took 40-200 evaluations depending on the model's
+#: last bits); a polish that converges stops earlier, so only a fit that needs it pays.
+MAX_NFEV_LOCAL, MAX_NFEV_POLISH, MAX_NFEV_PROFILE = 60, 100, 40
 
 
 # --------------------------------------------------------------------------- stacked least squares

@@ -78,6 +78,24 @@ def _step(name: str):
         simulate_closed_loop("reduced-swallow", duration=2.0, load="seaweed-breakable")
 
 
+def top_level_compiles(buffer) -> list[tuple[str, float]]:
+    """(function, seconds) of each function compiled at top level in a numba event recorder's
+    ``buffer`` (kind ``numba:compile``): its callees compiled inside it count towards it."""
+    starts, depth, top = {}, 0, []
+    for ts, ev in buffer:
+        key = id(ev.data.get("dispatcher")), str(ev.data.get("args"))
+        if ev.is_start:
+            starts[key] = (ts, depth)
+            depth += 1
+        else:
+            depth -= 1
+            t_start, d = starts.pop(key, (ts, 1))
+            if d == 0:
+                disp = ev.data.get("dispatcher")
+                top.append((f"{getattr(disp, '__module__', '?')}.{getattr(disp, '__name__', '?')}", ts - t_start))
+    return top
+
+
 def worker() -> dict:
     """Run :data:`STEPS` in this process; per step its wall time [s] and top-level compile times [s]."""
     from numba.core import event
@@ -88,19 +106,7 @@ def worker() -> dict:
             t0 = time.perf_counter()
             _step(name)
             wall = time.perf_counter() - t0
-        starts, depth, top = {}, 0, []
-        for ts, ev in rec.buffer:
-            key = id(ev.data.get("dispatcher")), str(ev.data.get("args"))
-            if ev.is_start:
-                starts[key] = (ts, depth)
-                depth += 1
-            else:
-                depth -= 1
-                t_start, d = starts.pop(key, (ts, 1))
-                if d == 0:
-                    disp = ev.data.get("dispatcher")
-                    top.append((f"{getattr(disp, '__module__', '?')}.{getattr(disp, '__name__', '?')}", ts - t_start))
-        top.sort(key=lambda x: -x[1])
+        top = sorted(top_level_compiles(rec.buffer), key=lambda x: -x[1])
         out[name] = {"wall_s": round(wall, 2), "compiled_s": round(sum(t for _, t in top), 2),
                      "functions": [[n, round(t, 2)] for n, t in top[:12]]}
     return out

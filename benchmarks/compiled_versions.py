@@ -39,22 +39,6 @@ sys.path.insert(0, str(HERE))
 import compile_time  # noqa: E402  (the steps and the reference checkout of the compile benchmark)
 
 
-def _top_level_seconds(buffer) -> float:
-    """Sum of the compile times [s] of the functions compiled at top level in a recorder's buffer."""
-    starts, depth, total = {}, 0, 0.0
-    for ts, ev in buffer:
-        key = id(ev.data.get("dispatcher")), str(ev.data.get("args"))
-        if ev.is_start:
-            starts[key] = (ts, depth)
-            depth += 1
-        else:
-            depth -= 1
-            t_start, d = starts.pop(key, (ts, 1))
-            if d == 0:
-                total += ts - t_start
-    return total
-
-
 def dispatchers() -> dict:
     """Every numba dispatcher defined in an imported ``buccalmass`` module, by qualified name."""
     from numba.core.dispatcher import Dispatcher
@@ -81,7 +65,7 @@ def worker(signatures: bool) -> dict:
             compile_time._step(name)
             cpu = time.process_time() - t0
         n = sum(1 for _, ev in rec.buffer if ev.is_start)
-        s = _top_level_seconds(rec.buffer)
+        s = sum(seconds for _, seconds in compile_time.top_level_compiles(rec.buffer))
         steps[name] = {"cpu_s": round(cpu, 2), "compile_events": n, "compiled_s": round(s, 2)}
         events += n
         compile_s += s

@@ -91,6 +91,25 @@ def test_linearisation_signs():
             assert g.velocity_slope_n_s_m < 0  # dissipation
 
 
+def test_linearise_compiled_terms_are_the_finite_differences_of_net_force():
+    """The compiled edge terms (one call from Python) are the finite differences of
+    dynamics.net_force that define them (docs/equilibria.md), bit for bit: h = 1e-7 m and
+    1e-7 m/s, central and one-sided, on both branches."""
+    from buccalmass.dynamics import net_force
+
+    p = Parameters.default().record
+    for k, (a2, a13) in enumerate(((0.4, 0.6), (0.9, 0.0), (0.0, 1.0))):
+        x = p.rest_position + 0.002 * k
+        for branch, w, sgn in (("protraction", 1.0, 1.0), ("retraction", 0.0, -1.0)):
+            f = lambda x_, v_: net_force(x_, v_, a2, a13, 0.0, w, p)  # noqa: E731
+            f0 = f(x, 0.0)
+            for outward in (None, 1.0, -1.0):
+                lin = E.linearise(x, a2, a13, branch, outward=outward)
+                fx = (f(x + 1e-7, 0.0) - f(x - 1e-7, 0.0)) / 2e-7 if outward is None else (f(x + outward * 1e-7, 0.0) - f0) / (outward * 1e-7)
+                assert lin.force_slope_n_m == fx
+                assert lin.velocity_slope_n_s_m == (f(x, sgn * 1e-7) - f0) / (sgn * 1e-7)
+
+
 def test_basin_boundary_against_simulation():
     xb = S.basin_boundary(A13_MAX, P)
     unstable = [e for e in E.find_equilibria(0.0, A13_MAX, P) if e.stability == "unstable"][0]

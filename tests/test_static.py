@@ -87,3 +87,18 @@ def test_fig4c_crossing_at_4_mm_s_with_the_ramp(params, curves):
     steady = crossing(x, curves.i2_max_force_n.values, curves.hinge_force_n.sel(hinge_speed_m_s=4e-3).values)
     assert steady < at_4 < limit
     assert at_4 == pytest.approx(0.390, abs=0.005)
+
+
+def test_activation_curve_is_activation_after_at_each_time(params):
+    """The timing map's vectorised activation (its parameters read once) gives activation_after's
+    numbers bit for bit, both muscles, from rest and from a given state, including times where
+    I1/I3 is still below its threshold (Act = 0) and past saturation."""
+    from buccalmass.analysis.static import activation_after, activation_curve
+
+    p = params.record
+    ts = np.array([0.0, 1e-3, 0.05, 0.4, 0.7, 1.0, 3.0, 8.0, 60.0])
+    for muscle in ("i2", "i1i3"):
+        for freq in (0.0, 4.0, 12.0, 20.0):
+            for start in (None, 0.3):
+                expected = [activation_after(freq, t, p, muscle, start) for t in ts]
+                assert activation_curve(freq, ts, p, muscle, start).tolist() == expected

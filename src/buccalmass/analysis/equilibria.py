@@ -116,6 +116,20 @@ def _values(params) -> np.record:
     return params
 
 
+def _row(p: np.record) -> np.ndarray:
+    """The record ``p`` as a one-element structured array (:attr:`Parameters.row`), for
+    :func:`_net_force_at` and :func:`_edge_terms`."""
+    return np.array([p])
+
+
+@njit(cache=True)
+def _net_force_at(x, v, act_i2, act_i1i3, maxwell_force, w, rows):
+    """:func:`buccalmass.dynamics.net_force` [N] with the parameters as a one-element array
+    (:func:`_row`): the root-finds call it from Python thousands of times, and numba types an
+    array argument in about 1.4 us against about 10 us for a record (measured, one call)."""
+    return net_force(x, v, act_i2, act_i1i3, maxwell_force, w, rows[0])
+
+
 def maximal_activations(params: Parameters | None = None) -> tuple[float, float]:
     """(Act_I2, Act_I1I3) after 8 s at 20 Hz from rest [-], the paper's "maximal".
 
@@ -243,8 +257,24 @@ class Equilibrium:
         return self.stability in ("stable", "neutral")
 
 
-def _fixed_branch_force(x, v, act_i2, act_i1i3, fm, w, p):
-    return net_force(x, v, act_i2, act_i1i3, fm, w, p)
+@njit(cache=True)
+def _edge_terms(x_m, act_i2, act_i1i3, w, sgn, outward, hx, hv, rows):
+    """The numbers :func:`linearise` needs from the physics, in one call from Python: net force
+    f0 [N], dF/dX [N/m] (one-sided towards ``outward`` (+1/-1), central if it is 0), dF/dV
+    [N s/m] (along ``sgn``), S1 [N/m], c [N s/m], the effective mass [kg] (docs/equilibria.md)."""
+    p = rows[0]
+    f0 = net_force(x_m, 0.0, act_i2, act_i1i3, 0.0, w, p)
+    if outward == 0.0:
+        fx = (net_force(x_m + hx, 0.0, act_i2, act_i1i3, 0.0, w, p) - net_force(x_m - hx, 0.0, act_i2, act_i1i3, 0.0, w, p)) / (2 * hx)
+    else:
+        fx = (net_force(x_m + outward * hx, 0.0, act_i2, act_i1i3, 0.0, w, p) - f0) / (outward * hx)
+    fv = (net_force(x_m, sgn * hv, act_i2, act_i1i3, 0.0, w, p) - f0) / (sgn * hv)
+    xh = x_m - p.hinge_zero_position
+    s1 = maxwell_stiffness(xh, w, p)
+    c = maxwell_damping(xh, w, p)
+    _, _, _, yy, dy, _ = axial_forces(x_m, 0.0, act_i2, act_i1i3, 0.0, w, p)
+    m_eff = p.sphere_mass - p.ring_mass * dy * x_m / yy
+    return f0, fx, fv, s1, c, m_eff
 
 
 def linearise(x_m: float, act_i2: float, act_i1i3: float, branch: str, params=None, *, side: str = "posterior",
@@ -290,19 +320,10 @@ def linearise(x_m: float, act_i2: float, act_i1i3: float, branch: str, params=No
     sgn = 1.0 if branch == "protraction" else -1.0
     hx = 1e-7  # [m]
     hv = 1e-7  # [m/s]
-    f0 = _fixed_branch_force(x_m, 0.0, act_i2, act_i1i3, 0.0, w, p)
-    if outward is None:
-        fx = (_fixed_branch_force(x_m + hx, 0.0, act_i2, act_i1i3, 0.0, w, p)
-              - _fixed_branch_force(x_m - hx, 0.0, act_i2, act_i1i3, 0.0, w, p)) / (2 * hx)
-    else:
-        fx = (_fixed_branch_force(x_m + outward * hx, 0.0, act_i2, act_i1i3, 0.0, w, p) - f0) / (outward * hx)
-    fv = (_fixed_branch_force(x_m, sgn * hv, act_i2, act_i1i3, 0.0, w, p) - f0) / (sgn * hv)
+    rows = _row(p)
+    f0, fx, fv, s1, c, m_eff = _edge_terms(float(x_m), float(act_i2), float(act_i1i3), w, sgn,
+                                            0.0 if outward is None else float(outward), hx, hv, rows)
     ff = -1.0  # the Maxwell force enters the hinge force as -F_M (hinge.hinge_force)
-    xh = x_m - p.hinge_zero_position
-    s1 = maxwell_stiffness(xh, w, p)
-    c = maxwell_damping(xh, w, p)
-    _, _, _, yy, dy, _ = axial_forces(x_m, 0.0, act_i2, act_i1i3, 0.0, w, p)
-    m_eff = p.sphere_mass - p.ring_mass * dy * x_m / yy
     jac_full = np.array([
         [0.0, 1.0, 0.0],
         [fx / m_eff, fv / m_eff, ff / m_eff],
@@ -326,7 +347,7 @@ def linearise(x_m: float, act_i2: float, act_i1i3: float, branch: str, params=No
         # Non-hyperbolic edge (dF/dX = 0, e.g. where a clipped hinge spring starts to pull):
         # the linearisation cannot decide; the branch force just outside does.
         delta = NONLINEAR_PROBE * p.buccal_mass_length
-        attracting = bool(outward * _fixed_branch_force(x_m + outward * delta, 0.0, act_i2, act_i1i3, 0.0, w, p) < 0.0)
+        attracting = bool(outward * _net_force_at(x_m + outward * delta, 0.0, act_i2, act_i1i3, 0.0, w, rows) < 0.0)
     return EdgeLinearisation(
         x_m=float(x_m),
         branch=branch,
@@ -411,11 +432,13 @@ def find_equilibria(act_i2: float, act_i1i3: float, params=None, *, x_range_bml=
     xs = rest + np.linspace(lo_b, hi_b, int(resolution)) * bml
     fp, fm = branch_forces(xs, a2, a13, p)
 
+    rows = _row(p)
+
     def f_plus(x):
-        return net_force(x, 0.0, a2, a13, 0.0, 1.0, p)
+        return _net_force_at(x, 0.0, a2, a13, 0.0, 1.0, rows)
 
     def f_minus(x):
-        return net_force(x, 0.0, a2, a13, 0.0, 0.0, p)
+        return _net_force_at(x, 0.0, a2, a13, 0.0, 0.0, rows)
 
     def sticks(x):
         return f_plus(x) <= 0.0 <= f_minus(x)

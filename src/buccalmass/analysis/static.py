@@ -41,6 +41,7 @@ __all__ = [
     "MAXIMAL_STIMULATION_HZ",
     "MAXIMAL_STIMULATION_S",
     "activation_after",
+    "activation_curve",
     "static_curves",
     "crossing",
     "i2_static_limit",
@@ -90,6 +91,40 @@ def activation_after(freq: float, duration: float, p: np.record, muscle: str = "
     ValueError
         For another ``muscle``.
     """
+    return _activation_at(_activation_law(freq, p, muscle, start_state), duration)
+
+
+def activation_curve(freq: float, durations, p: np.record, muscle: str = "i2", start_state: float | None = None) -> np.ndarray:
+    """:func:`activation_after` at each of ``durations`` [s] → Act [-], the same numbers.
+
+    The parameter record's fields are read once for all durations (a field of a NumPy record
+    costs microseconds to read from Python; the timing map evaluates thousands of points).
+
+    Parameters
+    ----------
+    freq : float
+        Stimulation frequency [Hz].
+    durations : array_like
+        Stimulation times [s].
+    p : numpy.record
+        Parameter record (:attr:`buccalmass.params.Parameters.record`, SI units).
+    muscle : {"i2", "i1i3"}
+        Which muscle (its B and threshold).
+    start_state : float, optional
+        Activation state a at the start [-]; the muscle's lower bound when None.
+
+    Returns
+    -------
+    numpy.ndarray
+        Act [-] per duration, each equal to ``activation_after(freq, t, p, muscle, start_state)``.
+    """
+    law = _activation_law(freq, p, muscle, start_state)
+    return np.array([_activation_at(law, float(t)) for t in np.atleast_1d(np.asarray(durations, dtype=float))])
+
+
+def _activation_law(freq: float, p, muscle: str, start_state: float | None) -> tuple[float, float, float, float, float]:
+    """The constants of eq 6b's solution at constant ``freq`` [Hz]: (a_ss [-], a(0) [-], -k [1/s],
+    lower bound of a [-], a_0 [-]) (:func:`activation_after`)."""
     if muscle not in ("i2", "i1i3"):
         raise ValueError(f"muscle must be 'i2' or 'i1i3', got {muscle!r}")
     b = p.i2_activation_b if muscle == "i2" else p.i1i3_activation_b
@@ -100,7 +135,13 @@ def activation_after(freq: float, duration: float, p: np.record, muscle: str = "
     a_target = u / denom
     floor = -a0 if muscle == "i2" else p.i1i3_activation_floor
     a_start = floor if start_state is None else start_state
-    a = a_target + (a_start - a_target) * math.exp(-denom / tau * duration)
+    return a_target, a_start, -denom / tau, floor, a0
+
+
+def _activation_at(law: tuple[float, float, float, float, float], duration: float) -> float:
+    """Act [-] after ``duration`` [s] of the solution ``law`` (:func:`_activation_law`)."""
+    a_target, a_start, rate, floor, a0 = law
+    a = a_target + (a_start - a_target) * math.exp(rate * duration)
     a = max(a, floor)  # the bound of eq 6b; the linear solution is exact until it is reached
     return min(max(a - a0, 0.0), 1.0)
 

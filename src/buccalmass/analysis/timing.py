@@ -53,7 +53,7 @@ from ..solve import SaveAt, simulate
 from ..solvers import DOP853
 from ..stimulus import Stimulus, square_pulses
 from .settling import basin_boundary
-from .static import activation_after
+from .static import _activation_at, _activation_law, activation_curve
 
 __all__ = [
     "TimingProtocol",
@@ -165,12 +165,13 @@ def i1i3_activation_delay(i1i3_hz: float, params=None, *, horizon_s: float = 4.0
         The delay [s] (bisection, 60 halvings), or NaN.
     """
     p = (params or Parameters.default()).record if isinstance(params, (Parameters, type(None))) else params
-    if activation_after(i1i3_hz, horizon_s, p, "i1i3") <= 0.0:
+    law = _activation_law(i1i3_hz, p, "i1i3", None)  # activation_after's constants, read once
+    if _activation_at(law, horizon_s) <= 0.0:
         return math.nan
     lo, hi = 0.0, horizon_s
     for _ in range(60):
         mid = 0.5 * (lo + hi)
-        if activation_after(i1i3_hz, mid, p, "i1i3") > 0.0:
+        if _activation_at(law, mid) > 0.0:
             hi = mid
         else:
             lo = mid
@@ -251,7 +252,7 @@ def predicted_bite(delays_s, freqs_hz, params=None, protocol: TimingProtocol = T
         if not math.isfinite(lag):
             continue  # I1/I3 never active: I2 alone
         ts = np.arange(lag, protocol.i1i3_burst_s + step, step)
-        act13 = np.array([activation_after(f, t, p, "i1i3") for t in ts])
+        act13 = activation_curve(f, ts, p, "i1i3")
         for j, d in enumerate(delays):
             a2 = np.interp(d + ts, t2, act2)
             # (1) at t_on, against the boundary of the burst's final I1/I3 activation

@@ -164,3 +164,21 @@ def test_cli_continue_bad_parameter_is_one_line_and_writes_nothing(tmp_path, cap
     assert code == 2
     assert len(err.strip().splitlines()) == 1 and "hinge_A1" in err
     assert not out.exists()
+
+
+def test_the_compiled_residual_is_net_force_of_the_evaluated_parameters():
+    """The continuation's residual (the parameters handed over as an array) equals
+    dynamics.net_force with :meth:`ContinuationProblem.evaluate`'s record, bit for bit, with a
+    continued parameter and a second one changed; a changed value does not leak into the base."""
+    from buccalmass.analysis import continuation as C
+    from buccalmass.dynamics import net_force
+
+    prob = C.ContinuationProblem("hinge_e1", act_i2=0.5, act_i1i3=0.3)
+    cases = [(3.0, ("i2_max_force", 0.45)), (7.5, None), (2.0, ("act_i1i3", 0.8))]
+    for lam, other in cases + cases[:1]:
+        rec, a2, a13 = prob.evaluate(lam, other)
+        for branch, w in (("protraction", 1.0), ("retraction", 0.0)):
+            for x_bml in (-0.05, 0.2, 0.45):
+                x = rec.rest_position + x_bml * rec.buccal_mass_length
+                assert C._force(prob, branch, x_bml, lam, other) == net_force(x, 0.0, a2, a13, 0.0, w, rec)
+    assert prob._row["i2_max_force"][0] == prob.base.i2_max_force == Parameters.default().record.i2_max_force

@@ -44,10 +44,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..dynamics import net_force
 from ..errors import InputError
 from ..params import PARAMETER_NAMES, SPECS, Parameters
-from .equilibria import DEFAULT_RANGE_BML, _check_activation, _values, linearise
+from .equilibria import DEFAULT_RANGE_BML, _check_activation, _rest_force_at, _row, _values, linearise
 
 __all__ = [
     "ACTIVATIONS",
@@ -102,6 +101,7 @@ class ContinuationProblem:
         _check_activation(self.act_i2, "I2 activation")
         _check_activation(self.act_i1i3, "I1/I3 activation")
         object.__setattr__(self, "_record", _values(self.params))
+        object.__setattr__(self, "_row", _row(self._record))
         if self.parameter not in ACTIVATIONS:
             value = (self.params or Parameters.default())[self.parameter]
             object.__setattr__(self, "scale", abs(value) if value != 0.0 else 1.0)
@@ -159,14 +159,32 @@ class ContinuationProblem:
                 rec[name][0] = v
         return (self.base if rec is None else rec[0]), a2, a13
 
+    def _evaluate_row(self, lam: float, other: tuple[str, float] | None = None):
+        """:meth:`evaluate` with the parameters as a one-element array (:func:`_force`'s compiled call)."""
+        a2, a13 = float(self.act_i2), float(self.act_i1i3)
+        rows = None
+        for name, v in ((self.parameter, lam),) + ((other,) if other else ()):
+            if name == "act_i2":
+                a2 = v
+            elif name == "act_i1i3":
+                a13 = v
+            else:
+                if rows is None:
+                    rows = self._row.copy()
+                rows[name][0] = v
+        return (self._row if rows is None else rows), a2, a13
+
 
 def _force(prob: ContinuationProblem, branch: str, x_bml: float, lam: float, other=None) -> float:
-    """F_b(X, lambda) [N]: net force at rest, F_M = 0, on branch ``branch``."""
-    p, a2, a13 = prob.evaluate(lam, other)
+    """F_b(X, lambda) [N]: net force at rest, F_M = 0, on branch ``branch``.
+
+    The continuation evaluates it hundreds of thousands of times, so the parameters go to the
+    compiled force as a one-element array (:func:`buccalmass.analysis.equilibria._rest_force_at`):
+    a NumPy record's fields cost microseconds each to read from Python."""
+    rows, a2, a13 = prob._evaluate_row(lam, other)
     if not (-0.01 <= a2 <= 1.01 and -0.01 <= a13 <= 1.01):
         return math.nan  # the finite differences may step just outside [0, 1]: the forces are linear in Act there
-    x = p.rest_position + x_bml * p.buccal_mass_length
-    return float(net_force(x, 0.0, a2, a13, 0.0, 1.0 if branch == "protraction" else 0.0, p))
+    return _rest_force_at(x_bml, a2, a13, 1.0 if branch == "protraction" else 0.0, rows)
 
 
 def _dfdx(prob, branch, x_bml, lam, other=None, h=FD_STEP) -> float:

@@ -130,6 +130,14 @@ def _net_force_at(x, v, act_i2, act_i1i3, maxwell_force, w, rows):
     return net_force(x, v, act_i2, act_i1i3, maxwell_force, w, rows[0])
 
 
+@njit(cache=True)
+def _rest_force_at(x_bml, act_i2, act_i1i3, w, rows):
+    """Net force [N] at rest, F_M = 0, at X = rest + ``x_bml`` BML, hinge branch weight ``w`` [-],
+    the parameters as a one-element array (the continuation's residual, :func:`_net_force_at`)."""
+    p = rows[0]
+    return net_force(p.rest_position + x_bml * p.buccal_mass_length, 0.0, act_i2, act_i1i3, 0.0, w, p)
+
+
 def maximal_activations(params: Parameters | None = None) -> tuple[float, float]:
     """(Act_I2, Act_I1I3) after 8 s at 20 Hz from rest [-], the paper's "maximal".
 

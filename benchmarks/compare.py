@@ -25,7 +25,9 @@ Tasks (the public API both trees have):
   ``wall_s``, the members its solvers integrated and the time spent inside them (counted by
   wrapping the solver classes' ``solve``; a sweep's Dask workers are counted from its store),
   ``ideal_s`` = members / the ``batch`` throughput of the same tree in this run, and
-  ``wall_over_ideal``.
+  ``wall_over_ideal``; ``command:continue`` (not a default task: a two-parameter continuation
+  of the equilibria, ``continue --parameter act_i1i3 --second act_i2``, no simulations) gives
+  ``wall_s`` only.
 """
 
 from __future__ import annotations
@@ -188,6 +190,8 @@ def task_command(name: str, quick: bool) -> dict:
                 "--free", "hinge_e1=1:10", "--offset", "--out", "fit-out"],
         "sensitivity": ["sensitivity", "sensitivity-hinge", "--method", "sobol", "--n", "32" if quick else "256", "--out", "sa"],
         "reproduce": ["reproduce", "--out", "rep"],
+        # no simulations (equilibria continued): wall time only, not in the default tasks
+        "continue": ["continue", "--parameter", "act_i1i3", "--range", "0,1", "--second", "act_i2", "--second-range", "0,1", "--out", "cont"],
     }[name]
     if name == "fit":
         _cli(["simulate", "--pulses", BITE, "--set", "i2_max_force=0.3", "--quasi-static", "--out", "bite.csv"])

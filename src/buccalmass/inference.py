@@ -415,6 +415,8 @@ class InferProblem(FreeSpace):
         Parameters
             The base set with the free model parameters at their values.
         """
+        if not self.model_free:
+            return self.base  # the pattern alone is inferred: the same set every evaluation (no re-validation)
         k = len(self.features)
         return self.base.replace(**{f.name: float(v) for f, v in zip(self.model_free, np.asarray(theta)[k:])})
 

@@ -25,9 +25,9 @@ Tasks (the public API both trees have):
   ``wall_s``, the members its solvers integrated and the time spent inside them (counted by
   wrapping the solver classes' ``solve``; a sweep's Dask workers are counted from its store),
   ``ideal_s`` = members / the ``batch`` throughput of the same tree in this run, and
-  ``wall_over_ideal``; ``command:continue`` (not a default task: a two-parameter continuation
-  of the equilibria, ``continue --parameter act_i1i3 --second act_i2``, no simulations) gives
-  ``wall_s`` only.
+  ``wall_over_ideal``.  Not default tasks: ``command:infer`` (the README's ``infer`` example) and
+  ``command:continue`` (a two-parameter continuation of the equilibria, ``continue --parameter
+  act_i1i3 --second act_i2``: no simulations, so ``wall_s`` only).
 """
 
 from __future__ import annotations
@@ -190,11 +190,14 @@ def task_command(name: str, quick: bool) -> dict:
                 "--free", "hinge_e1=1:10", "--offset", "--out", "fit-out"],
         "sensitivity": ["sensitivity", "sensitivity-hinge", "--method", "sobol", "--n", "32" if quick else "256", "--out", "sa"],
         "reproduce": ["reproduce", "--out", "rep"],
+        "infer": ["infer", "--data", "burst.csv", "--out", "infer-out"],  # the README's example; not a default task
         # no simulations (equilibria continued): wall time only, not in the default tasks
         "continue": ["continue", "--parameter", "act_i1i3", "--range", "0,1", "--second", "act_i2", "--second-range", "0,1", "--out", "cont"],
     }[name]
     if name == "fit":
         _cli(["simulate", "--pulses", BITE, "--set", "i2_max_force=0.3", "--quasi-static", "--out", "bite.csv"])
+    if name == "infer":
+        _cli(["simulate", "--pulses", "i2=20@0.5-2.5;i1i3=12@2-4", "--quasi-static", "--dt", "0.02", "--out", "burst.csv"])
     counter = _Counter()
     t0 = time.perf_counter()
     _cli(argv)

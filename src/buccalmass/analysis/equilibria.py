@@ -125,8 +125,8 @@ def _row(p: np.record) -> np.ndarray:
 @njit(cache=True)
 def _net_force_at(x, v, act_i2, act_i1i3, maxwell_force, w, rows):
     """:func:`buccalmass.dynamics.net_force` [N] with the parameters as a one-element array
-    (:func:`_row`): the root-finds call it from Python thousands of times, and numba types an
-    array argument in about 1.4 us against about 10 us for a record (measured, one call)."""
+    (:func:`_row`): the root-finds call it from Python thousands of times, and a call with an
+    array argument costs about 1.4 us against 5-10 us with a record (benchmarks/python_calls.py)."""
     return net_force(x, v, act_i2, act_i1i3, maxwell_force, w, rows[0])
 
 

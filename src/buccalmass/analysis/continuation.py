@@ -146,18 +146,8 @@ class ContinuationProblem:
         tuple
             (parameter record [SI], Act_I2 [-], Act_I1I3 [-]).
         """
-        a2, a13 = float(self.act_i2), float(self.act_i1i3)
-        rec = None
-        for name, v in ((self.parameter, lam),) + ((other,) if other else ()):
-            if name == "act_i2":
-                a2 = v
-            elif name == "act_i1i3":
-                a13 = v
-            else:
-                if rec is None:
-                    rec = np.asarray(self.base).reshape(1).copy().view(np.recarray)
-                rec[name][0] = v
-        return (self.base if rec is None else rec[0]), a2, a13
+        rows, a2, a13 = self._evaluate_row(lam, other)
+        return (self.base if rows is self._row else rows[0]), a2, a13
 
     def _evaluate_row(self, lam: float, other: tuple[str, float] | None = None):
         """:meth:`evaluate` with the parameters as a one-element array (:func:`_force`'s compiled call)."""

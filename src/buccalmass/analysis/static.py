@@ -95,28 +95,27 @@ def activation_after(freq: float, duration: float, p: np.record, muscle: str = "
 
 
 def activation_curve(freq: float, durations, p: np.record, muscle: str = "i2", start_state: float | None = None) -> np.ndarray:
-    """:func:`activation_after` at each of ``durations`` [s] → Act [-], the same numbers.
-
-    The parameter record's fields are read once for all durations (a field of a NumPy record
-    costs microseconds to read from Python; the timing map evaluates thousands of points).
+    """:func:`activation_after` at each of ``durations`` [s] → Act [-], the same numbers bit for bit,
+    the record's fields read once (a field costs microseconds from Python; the timing map asks for
+    thousands of points).  The other arguments are :func:`activation_after`'s.
 
     Parameters
     ----------
     freq : float
-        Stimulation frequency [Hz].
+        [Hz], as for activation_after.
     durations : array_like
         Stimulation times [s].
     p : numpy.record
-        Parameter record (:attr:`buccalmass.params.Parameters.record`, SI units).
+        The parameter record, as for activation_after.
     muscle : {"i2", "i1i3"}
-        Which muscle (its B and threshold).
+        As for activation_after.
     start_state : float, optional
-        Activation state a at the start [-]; the muscle's lower bound when None.
+        As for activation_after [-].
 
     Returns
     -------
     numpy.ndarray
-        Act [-] per duration, each equal to ``activation_after(freq, t, p, muscle, start_state)``.
+        Act [-] per duration.
     """
     law = _activation_law(freq, p, muscle, start_state)
     return np.array([_activation_at(law, float(t)) for t in np.atleast_1d(np.asarray(durations, dtype=float))])

@@ -14,7 +14,7 @@ from buccalmass.cli import main
 from buccalmass.control import load_controller, replay_stimulus, simulate_closed_loop
 from buccalmass.dopri import N_WORK, Q, Q_ACTIVE, T_ACTIVE, _rates
 from buccalmass.dynamics import N_STATE, S_A_I1I3, S_A_I2, S_X, rhs_quasi_static
-from buccalmass.errors import SolverError
+from buccalmass.errors import InputError, SolverError
 from buccalmass.forces import i1i3_active_axial_force, muscle_axial_forces, muscle_state
 from buccalmass.muscle import active_fraction
 from buccalmass.params import Parameters
@@ -91,6 +91,18 @@ def test_step_limit_advice_works_for_the_closed_loop():
     # the advice: a larger limit runs to the end
     ds = simulate(ctl, form="quasi-static", duration=DURATION, solver=DormandPrince(max_steps=100_000), save=SaveAt(summary_only=True))
     assert ds.status.item() == "ok" and ds.attrs["max_steps"] == 100_000
+
+
+def test_a_course_subset_with_a_controller_is_refused_and_the_advice_works():
+    """The closed loop builds every time course (its summary needs the derived ones): a subset is
+    refused in one line rather than silently ignored, and the advice (all courses, then select)
+    gives the variables asked for."""
+    ctl = load_controller("reduced-bite")
+    with pytest.raises(InputError, match="courses=None") as info:
+        simulate(ctl, form="quasi-static", duration=2.0, save=SaveAt(courses=("x_m",)))
+    assert "\n" not in str(info.value)
+    ds = simulate(ctl, form="quasi-static", duration=2.0, save=SaveAt(courses=None))
+    assert ds[["x_m"]].x_m.dims == ("time",) and np.isfinite(ds.x_m.values).all()
 
 
 def test_atol_scale_reaches_the_closed_loop():

@@ -65,7 +65,8 @@ class SaveAt:
     a subset, the summary comes from the solver's own quadratures where it integrates them (the
     compiled solver; the same quantities on its steps instead of the samples, within the
     integration tolerance), and the derived outputs are computed only if a requested course or a
-    solver without quadratures needs them.
+    solver without quadratures needs them.  A closed-loop controller (no quadratures) builds every
+    course and refuses a subset.
     """
 
     dt: float = 1e-3

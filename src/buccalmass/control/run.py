@@ -219,6 +219,10 @@ def simulate_input(loop, params, *, form, solver, tolerances, save, duration, on
                          "simulate(buccalmass.control.replay_stimulus(run, controller), form='full', duration=...)")
     if duration is None:
         raise InputError("a closed-loop controller needs duration=SECONDS")
+    if save.courses is not None:
+        # the closed loop has no quadratures: its summary (the impulses) needs the derived courses anyway
+        raise InputError("SaveAt(courses=...) with a controller: the closed loop builds every time course (its summary needs "
+                         "them); pass courses=None and select the variables from the Dataset")
     if tolerances is not None and not isinstance(tolerances, Tolerances):
         raise InputError(f"tolerances must be a Tolerances, got {type(tolerances).__name__}")
     tol = tolerances or DormandPrince.default_tolerances

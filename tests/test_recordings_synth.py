@@ -83,3 +83,47 @@ def test_write_recording_rejects_unknown_suffix_and_leaves_nothing(tmp_path):
     with pytest.raises(InputError, match=r"x\.wav: cannot write recordings as \.wav"):
         write_recording(s.recording, tmp_path / "x.wav")
     assert list(tmp_path.iterdir()) == []
+
+
+def _recordings(behaviours):
+    return [(b.recording[EMG_CHANNEL], b.recording[ENG_CHANNEL], b.truth.spike_times_s) for b in behaviours]
+
+
+def test_noise_memo_gives_the_numbers_of_a_fresh_draw():
+    from buccalmass.recordings import synth
+
+    # another I2 drive draws the same noises (same seeds, same order of draws): the memo's case
+    strong = SynthParams(bite_i2_hz=(22.5, 37.5))
+    synth._noise_memo.clear()
+    fresh = _recordings(default_behaviour_set(3, strong, only="bite"))
+    default_behaviour_set(3, only="bite")  # fills the memo with these seeds' noises
+    assert len(synth._noise_memo) > 0
+    for a, b in zip(fresh, _recordings(default_behaviour_set(3, strong, only="bite"))):
+        for x, y in zip(a, b):
+            np.testing.assert_array_equal(x, y)  # bit for bit
+    synth._noise_memo.clear()
+
+
+def test_noise_memo_keys_on_generator_state_and_arguments():
+    from buccalmass.recordings import synth
+
+    synth._noise_memo.clear()
+    draw = lambda seed, n=1000, band=(20.0, 1000.0), sd=1.0: synth._bandpass_noise(  # noqa: E731
+        np.random.default_rng(seed), n, 10_000.0, band, sd)
+    first = draw(1)
+    assert not np.array_equal(first, draw(2))  # another state
+    assert not np.array_equal(first, draw(1, band=(300.0, 3000.0)))
+    assert not np.array_equal(first, draw(1, sd=2.0))
+    assert draw(1, n=999).size == 999
+    # a hit leaves the generator where the draw would have: the next numbers are the same
+    rng_a, rng_b = np.random.default_rng(5), np.random.default_rng(5)
+    synth._bandpass_noise(rng_a, 500, 10_000.0, (20.0, 1000.0), 1.0)  # miss
+    hit = synth._bandpass_noise(rng_b, 500, 10_000.0, (20.0, 1000.0), 1.0)  # hit
+    assert rng_a.standard_normal() == rng_b.standard_normal()
+    hit[:] = 0.0  # the caller's own array: the memo keeps its copy
+    assert np.any(synth._bandpass_noise(np.random.default_rng(5), 500, 10_000.0, (20.0, 1000.0), 1.0) != 0.0)
+    for seed in range(100, 101 + synth.NOISE_MEMO_SIZE):  # one more than it keeps: the oldest is dropped
+        draw(seed, n=100)
+    assert len(synth._noise_memo) == synth.NOISE_MEMO_SIZE
+    assert synth._generator_key(np.random.default_rng(100)) not in {k[0] for k in synth._noise_memo}
+    synth._noise_memo.clear()

@@ -90,6 +90,8 @@ Signals
 from __future__ import annotations
 
 import json
+import threading
+from collections import OrderedDict
 from dataclasses import asdict, dataclass, field
 from functools import lru_cache
 from pathlib import Path
@@ -198,12 +200,59 @@ def _bandpass(fs: float, lo: float, hi: float) -> np.ndarray:
     return butter(2, [lo, min(hi, 0.45 * fs)], btype="bandpass", fs=fs, output="sos")
 
 
+#: Largest number of band-passed noises :func:`_bandpass_noise` keeps [-]: the noises of one
+#: default set (15 behaviours, three each) and a few more; at 10 kHz a noise of 8 s is 640 kB,
+#: so with noises of up to 8 s the memo holds at most about 30 MB.
+NOISE_MEMO_SIZE = 48
+_noise_memo: OrderedDict = OrderedDict()
+_noise_lock = threading.Lock()
+
+
+def _frozen(value):
+    """A bit generator's state (nested dicts of ints, strings and arrays) as a hashable value."""
+    if isinstance(value, dict):
+        return tuple(sorted((k, _frozen(v)) for k, v in value.items()))
+    if isinstance(value, np.ndarray):
+        return (value.dtype.str, value.shape, value.tobytes())
+    return value
+
+
+def _generator_key(rng: np.random.Generator) -> tuple:
+    """The complete state of ``rng`` as a hashable tuple: two generators with equal keys draw the
+    same numbers (NumPy's ``Generator`` keeps no state outside its bit generator)."""
+    return _frozen(rng.bit_generator.state)
+
+
 def _bandpass_noise(rng, n, fs, band, sd):
+    """``n`` samples of white Gaussian noise from ``rng``, band-passed (:func:`_bandpass`, forward
+    and backward) and scaled to SD ``sd`` [the unit of ``sd``].
+
+    A pure function of the generator's state and the arguments: the result and the generator's
+    state after the draw are kept (:data:`NOISE_MEMO_SIZE` of them, least recently used dropped),
+    so that the variants of one set (:func:`default_behaviour_set` with another I2 drive draws the
+    same noises) filter each noise once.  Returns a new array each call; the generator ends in the
+    state the draw leaves it in, memo or not.
+    """
     from scipy.signal import sosfiltfilt
 
-    white = rng.standard_normal(n)
-    x = sosfiltfilt(_bandpass(float(fs), float(band[0]), float(band[1])).copy(), white)  # a copy: the cached design stays as designed
-    return x * (sd / x.std())
+    key = (_generator_key(rng), int(n), float(fs), float(band[0]), float(band[1]), float(sd))
+    with _noise_lock:
+        hit = _noise_memo.get(key)
+        if hit is not None:
+            _noise_memo.move_to_end(key)
+    if hit is None:
+        white = rng.standard_normal(n)
+        x = sosfiltfilt(_bandpass(float(fs), float(band[0]), float(band[1])).copy(), white)  # a copy: the cached design stays as designed
+        noise = x * (sd / x.std())
+        noise.setflags(write=False)  # the memo's copy; callers get their own
+        hit = (noise, rng.bit_generator.state)
+        with _noise_lock:
+            _noise_memo[key] = hit
+            while len(_noise_memo) > NOISE_MEMO_SIZE:
+                _noise_memo.popitem(last=False)
+    else:
+        rng.bit_generator.state = hit[1]
+    return hit[0].copy()
 
 
 def _spike_waveform(tau_s):

@@ -190,9 +190,21 @@ def _band_text(band) -> str:
     return f"≥ {lo}" if lo else f"≤ {hi}"
 
 
+#: Resolution of the report's figures [dots per inch]: 1430 px across a 13-in figure.
+FIGURE_DPI = 110
+
+
 def _save(fig, path: Path) -> None:
+    """Write a figure (PNG, :data:`FIGURE_DPI`) or a movie (its own ``savefig``) atomically."""
+    from matplotlib.figure import Figure
+
+    from .plotting import write_png
+
     with atomic_path(path) as tmp:
-        fig.savefig(tmp, format="png", dpi=110)
+        if isinstance(fig, Figure):
+            write_png(fig, tmp, FIGURE_DPI)
+        else:
+            fig.savefig(tmp)
 
 
 def _figs_4_5(params: Parameters, results: dict, figures: dict, checks: list, notes: list) -> None:

@@ -151,3 +151,31 @@ def test_sigterm_mid_movie_exits_143_and_leaves_nothing(tmp_path):
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 143, err
     assert list(tmp_path.iterdir()) == []  # neither the movie nor its temporary file
+
+
+def test_frames_share_the_equilibria_of_equal_activations(monkeypatch):
+    """Equal activations (at rest, before the stimulation) are solved once, and the frames are
+    those drawn with each frame's own equilibria."""
+    import xarray as xr
+
+    from buccalmass.analysis import equilibria_report
+    from buccalmass.movie import movie_frames
+    from buccalmass.params import Parameters
+    from buccalmass.plotting.cutaway import STATE_VARIABLES, CutawayGeometry, MovieFrame
+
+    params = Parameters.default()
+    t = np.linspace(0.0, 2.0, 201)
+    act = np.clip(t - 1.0, 0.0, None)  # at rest for the first second, then rising
+    run = xr.Dataset({name: ("time", np.zeros_like(t)) for name in STATE_VARIABLES}, coords={"time": t})
+    run["x_m"] = ("time", np.full_like(t, params["rest_position"]))
+    run["act_i2"], run["act_i1i3"] = ("time", act), ("time", 0.5 * act)
+    times = np.linspace(0.0, 2.0, 9)  # five frames at rest
+    calls = []
+    solve = equilibria_report.equilibria_list
+    monkeypatch.setattr(equilibria_report, "equilibria_list", lambda *a: calls.append(a) or solve(*a))
+    frames = list(movie_frames(run, params, times, dpi=20))
+    assert len(calls) == 5  # (0, 0) once, then the four rising frames
+    fresh = MovieFrame(run, CutawayGeometry.from_params(params), (), "", dpi=20)
+    for k, time in enumerate(times):
+        fresh.draw(float(time), solve(float(np.interp(time, t, act)), float(np.interp(time, t, 0.5 * act)), params))
+        assert np.array_equal(fresh.rgb(), frames[k])

@@ -220,11 +220,14 @@ def movie_frames(run: xr.Dataset, params: Parameters, times: np.ndarray, *, refe
     frame = MovieFrame(run, CutawayGeometry.from_params(params), references, title, dpi=dpi)
     time_s = run["time"].values
     act_i2, act_i1i3 = run["act_i2"].values, run["act_i1i3"].values
+    equilibria = {}  # by activations: frames at rest or with a muscle held share them
     for t in times:
         # the equilibria at the activations of this moment (where the sphere would settle if they were held)
         a2 = min(max(float(np.interp(t, time_s, act_i2)), 0.0), 1.0)
         a13 = min(max(float(np.interp(t, time_s, act_i1i3)), 0.0), 1.0)
-        frame.draw(float(t), equilibria_list(a2, a13, params))
+        if (a2, a13) not in equilibria:
+            equilibria[a2, a13] = equilibria_list(a2, a13, params)
+        frame.draw(float(t), equilibria[a2, a13])
         yield frame.rgb()
 
 

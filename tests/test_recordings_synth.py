@@ -127,3 +127,22 @@ def test_noise_memo_keys_on_generator_state_and_arguments():
     assert len(synth._noise_memo) == synth.NOISE_MEMO_SIZE
     assert synth._generator_key(np.random.default_rng(100)) not in {k[0] for k in synth._noise_memo}
     synth._noise_memo.clear()
+
+
+def test_spikes_added_at_once_equal_spike_by_spike():
+    from buccalmass.recordings.synth import _add_spikes, _spike_waveform
+
+    fs, n = 10_000.0, 400
+    times = np.array([0.0002, 0.0101, 0.01033, 0.0104, 0.0398])  # overlapping, and cut at both ends
+    amps = np.array([1.0, 0.5, -0.25, 2.0, 1.5])
+    base = np.random.default_rng(0).standard_normal(n)
+    expected = base.copy()
+    for ts, a in zip(times, amps):  # one spike at a time, in order
+        k = int(np.round(ts * fs)) + np.arange(-10, 16)
+        k = k[(k >= 0) & (k < n)]
+        expected[k] += a * _spike_waveform(k / fs - ts)
+    got = base.copy()
+    _add_spikes(got, times, amps, fs)
+    np.testing.assert_array_equal(got, expected)  # bit for bit: the same sums in the same order
+    _add_spikes(got, np.empty(0), np.empty(0), fs)  # no spike: unchanged
+    np.testing.assert_array_equal(got, expected)

@@ -264,6 +264,20 @@ def _spike_waveform(tau_s):
     return (positive - negative) / at_zero
 
 
+def _add_spikes(signal: np.ndarray, times_s: np.ndarray, amplitudes: np.ndarray, fs: float) -> None:
+    """Add to ``signal`` (sampled at ``fs`` [Hz]) each spike's waveform (:func:`_spike_waveform`)
+    times its amplitude, sampled at the true (sub-sample) spike time from -1 ms to +1.5 ms.
+
+    Where spikes overlap their contributions are summed in the order of ``times_s``
+    (``np.add.at`` adds sequentially in the order of its indices, spike by spike).
+    """
+    span = np.arange(-10, 16)  # [samples] -1 ms .. +1.5 ms around each spike
+    k = np.round(times_s * fs).astype(int)[:, None] + span
+    values = amplitudes[:, None] * _spike_waveform(k / fs - times_s[:, None])
+    inside = (k >= 0) & (k < signal.size)
+    np.add.at(signal, k[inside], values[inside])
+
+
 def _renewal_train(rng, rate, start, stop, cv):
     """Gamma renewal spike times in [start, stop) [s]."""
     if rate <= 0 or stop <= start:
@@ -374,12 +388,7 @@ def synthesize_behaviour(behaviour: str, seed: int, params: SynthParams = SynthP
     times, classes, amps = times[order], classes[order], amps[order]
     gain = float(np.exp(p.gain_sd * rng.standard_normal()))
     eng = _bandpass_noise(rng, n, fs, p.eng_band_hz, p.eng_noise_sd_v)
-    span = np.arange(-10, 16)  # [samples] -1 ms .. +1.5 ms around each spike
-    for ts, a in zip(times, amps):
-        # sample the waveform at the true (sub-sample) spike time
-        k = int(np.round(ts * fs)) + span
-        k = k[(k >= 0) & (k < n)]
-        eng[k] += a * _spike_waveform(k / fs - ts)
+    _add_spikes(eng, times, amps, fs)
     eng *= gain
 
     rec = Recording({EMG_CHANNEL: emg, ENG_CHANNEL: eng}, fs, {EMG_CHANNEL: "V", ENG_CHANNEL: "V"},

@@ -12,7 +12,7 @@ from ..params import Parameters
 from ..recordings import default_behaviour_set, recording_to_stimulus
 from ..recordings.synth import EMG_CHANNEL, ENG_CHANNEL, SyntheticBehaviour
 from ..reference import IN_VIVO_PEAK_BML
-from ..solve import simulate
+from ..solve import SaveAt, simulate
 from ..summary import active_summary
 from .behaviours import PAPER_COUNTS, _cut_rule, _cut_series, i1i3_force_verdict
 
@@ -36,6 +36,10 @@ I2_DRIVE_LEVELS_HZ = (10.0, 15.0, 20.0, 25.0, 30.0)
 DEFAULT_I2_DRIVE_HZ = 20.0
 
 
+#: The time courses :func:`_batch_verdicts` reads (the solve layer builds only these).
+_COURSES = ("x_bml", "a_i1i3", "f_i1i3_active_n")
+
+
 def _batch_verdicts(behaviours: Sequence[SyntheticBehaviour], params: Parameters) -> tuple[list[float], list[str]]:
     """(peaks [BML], verdicts of the paper's criterion) of behaviours, in one batch.
 
@@ -46,13 +50,14 @@ def _batch_verdicts(behaviours: Sequence[SyntheticBehaviour], params: Parameters
     params = params or Parameters.default()
     durations = [float(b.recording.duration_s) for b in behaviours]
     stimuli = [recording_to_stimulus(b.recording, EMG_CHANNEL, ENG_CHANNEL)[0] for b in behaviours]
-    out = simulate(stimuli, params, form="quasi-static", duration=max(durations), output="arrays")
+    out = simulate(stimuli, params, form="quasi-static", duration=max(durations), output="arrays",
+                   save=SaveAt(courses=_COURSES))
     t, a0 = out["time"], params["activation_offset"]
     peaks, verdicts = [], []
     for b, d in enumerate(durations):
         j, w = _cut_rule(t, d)
         t_cut = np.array(t[:j]) if w is None else np.append(t[:j], d)  # writable, contiguous: one compiled signature
-        x, a, f = (np.ascontiguousarray(_cut_series(out[name][b], j, w)) for name in ("x_bml", "a_i1i3", "f_i1i3_active_n"))
+        x, a, f = (np.ascontiguousarray(_cut_series(out[name][b], j, w)) for name in _COURSES)
         active, active_t = active_summary(t_cut, a - a0, f)
         peaks.append(float(np.nanmax(x)))
         verdicts.append(i1i3_force_verdict(float(active), float(active_t)))

@@ -33,6 +33,7 @@ Tasks (the public API both trees have):
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
 import os
 import shutil
@@ -246,7 +247,9 @@ def _cache_dir(key: str) -> Path:
 
 def _run(tree: Path, cache: Path, task: str, quick: bool, accuracy: bool = False) -> dict:
     env = dict(os.environ, PYTHONPATH=str(tree / "src"), NUMBA_CACHE_DIR=str(cache), COMPARE_ACCURACY="1" if accuracy else "0")
-    marker = cache / f".warm-{task}"
+    # numba keys its cache files by the source file's path, and every run checks the reference out
+    # in a new folder: the marker is per tree path, so each new checkout's first run is untimed
+    marker = cache / f".warm-{task}-{hashlib.sha1(str(tree).encode()).hexdigest()[:12]}"
     if not marker.exists():  # the first run of a task compiles (and fills the cache): untimed
         subprocess.run([sys.executable, str(Path(__file__).resolve()), "--worker", task] + (["--quick"] if quick else []), env=env,
                        check=True, capture_output=True, text=True)
@@ -299,7 +302,7 @@ def main() -> None:
                 for name in trees:
                     r = res[name]
                     rate = report["tasks"]["batch"][name].get("sims_per_s")
-                    if "wall_s" in r and rate:
+                    if "wall_s" in r and rate and r.get("members"):
                         r["ideal_s"] = r["members"] / rate
                         r["wall_over_ideal"] = r["wall_s"] / r["ideal_s"]
                 res["ratio_wall_s"] = _ratio(a.get("wall_s"), b.get("wall_s"))

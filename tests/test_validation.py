@@ -201,3 +201,19 @@ def test_the_bite_period_figure_marks_the_parameter_tables_tau():
     marks = [line for line in ax.get_lines() if line.get_linestyle() == ":"]
     assert len(marks) == 1 and marks[0].get_xdata()[0] == SPECS["activation_time_constant"].value
     assert SPECS["activation_time_constant"].source in marks[0].get_label()
+
+
+def test_the_t_distribution_is_scipy_stats_t():
+    """equivalence evaluates Student's t through scipy.special (a lighter import); the numbers are
+    scipy.stats.t's, bit for bit, over the animals' sample sizes of data/animal_data.toml's range."""
+    from scipy import stats
+
+    from buccalmass.validation import equivalence as E
+
+    for n in (2, 3, 5, 8, 12, 30):
+        df = n - 1
+        d = E.equivalence_d(n)
+        assert d == float((stats.t.ppf(1.0 - E.ALPHA, df) + stats.t.ppf(0.5 * (1.0 + E.POWER), df)) / np.sqrt(n))
+        for model in (-3.0, -0.4, 0.0, 0.7, 2.5, 9.0):
+            r = E.tost(1.0, 0.8, n, model)
+            assert r.p == max(float(stats.t.sf(r.t_lower, df)), float(stats.t.cdf(r.t_upper, df)))

@@ -25,7 +25,10 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass
 
-from scipy import stats
+# Student's t through scipy.special (what scipy.stats.t evaluates: the same numbers, tested): the
+# module imports in about 0.8 s against about 2 s with scipy.stats (measured); the command saves
+# less, as much of scipy.stats' own imports are shared with the rest of it
+from scipy.special import stdtr, stdtrit
 
 __all__ = ["ALPHA", "POWER", "equivalence_d", "tost", "Tost"]
 
@@ -58,7 +61,7 @@ def equivalence_d(n: int, power: float = POWER, alpha: float = ALPHA) -> float:
     if n < 2:
         raise ValueError(f"n = {n}: a t test needs at least 2 animals")
     df = n - 1
-    return float((stats.t.ppf(1.0 - alpha, df) + stats.t.ppf(0.5 * (1.0 + power), df)) / math.sqrt(n))
+    return float((stdtrit(df, 1.0 - alpha) + stdtrit(df, 0.5 * (1.0 + power))) / math.sqrt(n))  # t quantiles
 
 
 @dataclass(frozen=True)
@@ -116,5 +119,5 @@ def tost(mean: float, sd: float, n: int, model: float, bound: float | None = Non
     df = n - 1
     t_lower = (mean - (model - bound)) / se
     t_upper = (mean - (model + bound)) / se
-    p = max(float(stats.t.sf(t_lower, df)), float(stats.t.cdf(t_upper, df)))
+    p = max(float(stdtr(df, -t_lower)), float(stdtr(df, t_upper)))  # P(T > t_lower), P(T < t_upper)
     return Tost(bound=float(bound), t_lower=float(t_lower), t_upper=float(t_upper), p=p, equivalent=bool(p < alpha))

@@ -360,13 +360,15 @@ def write_json_and_figures(out: str | Path, documents: dict, figures: dict, *, d
     """
     import json
 
+    from .plotting import write_png
+
     with atomic_directory(out) as folder:
         for name, doc in documents.items():
             with atomic_path(folder / name) as tmp:
                 tmp.write_text(json.dumps(doc, indent=1, default=str))
         for name, fig in figures.items():
             with atomic_path(folder / name) as tmp:
-                fig.savefig(tmp, format="png", dpi=dpi)
+                write_png(fig, tmp, dpi)
 
 
 def atomic_write_text(path: str | Path, text: str) -> None:

@@ -28,6 +28,7 @@ def run(out: Path, levels: str, set_values: Optional[List[str]]) -> None:
     """
     from ..analysis.equilibrium_figures import bifurcation as compute
     from ..io import atomic_directory, atomic_path, check_writable
+    from ..plotting import write_png
     from ..plotting.bifurcation import plot_bifurcation
     from ..provenance import provenance, provenance_attrs
 
@@ -42,7 +43,7 @@ def run(out: Path, levels: str, set_values: Optional[List[str]]) -> None:
     attrs = provenance_attrs(provenance(params))
     with atomic_directory(out) as folder:
         with atomic_path(folder / "bifurcation.png") as tmp:
-            figure.savefig(tmp, format="png", dpi=110)
+            write_png(figure, tmp, 110)
         for sweep, ds in sweeps.items():
             ds.attrs.update(attrs)
             with atomic_path(folder / f"bifurcation_{sweep}.nc") as tmp:

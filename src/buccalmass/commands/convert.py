@@ -80,6 +80,7 @@ def run(
 def _plot(recording: Path, emg: str, eng: str, out: Path, plot: Path, diag) -> None:
     """The spike-sorting PNG; on any failure the stimulus CSV and its sidecar are removed too."""
     from ..io import atomic_path, sidecar_path
+    from ..plotting import write_png
     from ..plotting.spikes import plot_spike_sorting
     from ..recordings.readers import read_recording
 
@@ -87,7 +88,7 @@ def _plot(recording: Path, emg: str, eng: str, out: Path, plot: Path, diag) -> N
         rec = read_recording(recording, emg=emg, eng=eng)
         fig = plot_spike_sorting(rec.channels[diag.eng_channel], diag.detection, title=str(recording))
         with atomic_path(plot) as tmp:
-            fig.savefig(tmp, format="png", dpi=120)
+            write_png(fig, tmp, 120)
     except BaseException:
         out.unlink(missing_ok=True)  # all or nothing
         sidecar_path(out).unlink(missing_ok=True)

@@ -85,6 +85,7 @@ def run(
     with console.status("fitting") as status:
         result = fit(problem, n_starts=starts, seed=seed, progress=lambda text: status.update(f"fit: {text}"))
 
+    from ..plotting import write_png
     from ..plotting.fit import plot_fit
 
     report = result.to_json()
@@ -93,7 +94,7 @@ def run(
     with atomic_directory(out) as tmp:
         (tmp / "fit.json").write_text(json.dumps(report, indent=2) + "\n", encoding="utf-8")
         (tmp / "params.json").write_text(json.dumps(overrides, indent=2) + "\n", encoding="utf-8")
-        figure.savefig(tmp / "fit.png", format="png", dpi=110)
+        write_png(figure, tmp / "fit.png", 110)
     summary = ", ".join(
         # the 95 % interval, numerical floor included (a bare standard error leaves the solver's error out)
         f"{e.name} {e.estimate:.6g} {e.unit} (95 % {e.ci95[0]:.6g} to {e.ci95[1]:.6g}; {e.identified}"

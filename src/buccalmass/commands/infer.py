@@ -113,6 +113,7 @@ def run(
     with console.status("inferring") as status:
         result = infer(problem, n_starts=starts, seed=seed, profiles=profiles, progress=lambda text: status.update(f"infer: {text}"))
 
+    from ..plotting import write_png
     from ..plotting.infer import plot_infer
 
     report = result.to_json()
@@ -121,7 +122,7 @@ def run(
     with atomic_directory(out) as tmp:
         (tmp / "infer.json").write_text(json.dumps(report, indent=2) + "\n", encoding="utf-8")
         (tmp / "stimulus.csv").write_text(stim.to_frame().to_csv(index=False, float_format="%.17g"), encoding="utf-8")
-        figure.savefig(tmp / "infer.png", format="png", dpi=110)
+        write_png(figure, tmp / "infer.png", 110)
     typer.echo(f"{out}/: {', '.join(OUTPUT_FILES)}; {result.status}; {summary(result)}; rms residual {report['rms_residual_m'] * 1e3:.3g} mm")
     if not result.converged:
         raise SystemExit(EXIT_NOT_CONVERGED)

@@ -70,11 +70,12 @@ def run(
     atomic_write_text(out / "convergence.json", json.dumps(convergence, indent=2) + "\n")
     rows = sa.to_rows(spec, result)
     atomic_write_text(out / "indices.csv", pd.DataFrame(rows).to_csv(index=False, float_format="%.6g"))
+    from ..plotting import write_png
     from ..plotting.sensitivity import plot_sensitivity
 
     fig = plot_sensitivity(result["indices"], method, n)
     with atomic_path(out / "sensitivity.png") as tmp:
-        fig.savefig(tmp, format="png", dpi=110)
+        write_png(fig, tmp, 110)
     main_key = "ST" if method == "sobol" else "mu_star"
     for output, table in result["indices"].items():
         ranked = sorted(table.items(), key=lambda kv: -kv[1][main_key])

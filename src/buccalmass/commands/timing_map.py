@@ -28,6 +28,7 @@ def run(out: Path, grid: str, set_values: Optional[List[str]]) -> None:
     """
     from ..analysis.timing import timing_map as compute
     from ..io import atomic_directory, atomic_path, check_writable
+    from ..plotting import write_png
     from ..plotting.timing import plot_timing_map
     from ..progress import progress_bar
     from ..provenance import provenance, provenance_attrs
@@ -45,7 +46,7 @@ def run(out: Path, grid: str, set_values: Optional[List[str]]) -> None:
     figure = plot_timing_map(ds)
     with atomic_directory(out) as folder:
         with atomic_path(folder / "timing_map.png") as tmp:
-            figure.savefig(tmp, format="png", dpi=120)
+            write_png(figure, tmp, 120)
         with atomic_path(folder / "timing_map.nc") as tmp:
             ds.to_netcdf(tmp)
     grid_text = " x ".join(str(n) for n in ds.sizes.values()) + f" grid over {', '.join(map(str, ds.sizes))}"

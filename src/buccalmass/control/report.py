@@ -166,6 +166,7 @@ def write_figures(out_dir, params: Parameters | None = None) -> list:
     from pathlib import Path
 
     from ..io import atomic_path
+    from ..plotting import write_png
     from ..plotting.closed_loop import plot_closed_loop_runs, plot_x_on_sweep
 
     params = params or Parameters.default()
@@ -182,7 +183,7 @@ def write_figures(out_dir, params: Parameters | None = None) -> list:
     }
     files = []
     with atomic_path(out_dir / "closed_loop.png") as tmp:
-        plot_closed_loop_runs(runs, eq).savefig(tmp, format="png", dpi=100)
+        write_png(plot_closed_loop_runs(runs, eq), tmp, 100)
     files.append(out_dir / "closed_loop.png")
     x_on = np.round(np.arange(0.10, 0.3201, 0.005), 4)
     ds = simulate_closed_loop("reduced-swallow", params, 60.0, thresholds={"x_on": x_on})
@@ -193,7 +194,7 @@ def write_figures(out_dir, params: Parameters | None = None) -> list:
         classes.append("swallow" if kinds == {"swallow"} else "bite" if kinds == {"bite"} else "mixed")
         periods.append(float(tb.period_s.iloc[-1]))
     with atomic_path(out_dir / "closed_loop_x_on.png") as tmp:
-        plot_x_on_sweep(x_on, classes, periods, eq).savefig(tmp, format="png", dpi=100)
+        write_png(plot_x_on_sweep(x_on, classes, periods, eq), tmp, 100)
     files.append(out_dir / "closed_loop_x_on.png")
     return files
 

@@ -325,6 +325,7 @@ def run_validation(out_dir: str | Path, params: Parameters | None = None, data_f
         ``equivalence_d``, ``model_runs``, ``figures`` and, if given, ``provenance``.
     """
     from ..io import atomic_directory, atomic_path, atomic_write_text, jsonable
+    from ..plotting import write_png
     from ..plotting.validation import plot_curve, plot_metric, plot_why_bite_period, plot_why_swallow_range
     from .model import PHASE, model_values
 
@@ -355,7 +356,7 @@ def run_validation(out_dir: str | Path, params: Parameters | None = None, data_f
     with atomic_directory(Path(out_dir)) as folder:
         for name, fig in figures.items():
             with atomic_path(folder / name) as tmp:
-                fig.savefig(tmp, format="png", dpi=100)
+                write_png(fig, tmp, 100)
         atomic_write_text(folder / "validation.json", json.dumps(summary, indent=2) + "\n")
         atomic_write_text(folder / "validation.md", markdown(result))
     return summary

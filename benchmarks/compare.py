@@ -1,9 +1,9 @@
 """Side by side: this tree against another commit (default be0823f), measured in the same run.
 
 Run ``python benchmarks/compare.py`` (``--quick`` for smaller batches, ``--tasks a,b`` for some
-of them, ``--against REF``).  The other commit is checked out with ``git worktree add --detach``
-into a temporary folder; every measurement runs in a fresh process per tree (``PYTHONPATH`` the
-tree's ``src``, its own ``NUMBA_CACHE_DIR`` under ``~/.cache/buccalmass/compare/<sha>``, so the
+of them, ``--against REF``).  The other commit is checked out once (``trees.checkout``: a
+``git worktree`` kept under ``~/.cache/buccalmass/bench``); every measurement runs in a fresh
+process per tree (``PYTHONPATH`` the tree's ``src``, its own ``NUMBA_CACHE_DIR`` under ``~/.cache/buccalmass/compare/<sha>``, so the
 trees never share compiled code), the trees alternating task by task.  A task whose tree's
 cache is new runs once untimed first (it compiles).  Prints one JSON object: per task, both
 trees' numbers and the ratios ``this / other`` (> 1 faster for rates, < 1 faster for times).
@@ -36,7 +36,6 @@ import argparse
 import hashlib
 import json
 import os
-import shutil
 import subprocess
 import sys
 import tempfile
@@ -228,18 +227,6 @@ def worker(task: str, quick: bool) -> dict:
 # --------------------------------------------------------------------------- the driver
 
 
-def _checkout(ref: str) -> tuple[Path, str]:
-    sha = subprocess.check_output(["git", "-C", str(TREE), "rev-parse", ref], text=True).strip()
-    path = Path(tempfile.mkdtemp(prefix=f"compare-{sha[:8]}-")) / "tree"
-    subprocess.run(["git", "-C", str(TREE), "worktree", "add", "--detach", str(path), sha], check=True, capture_output=True)
-    return path, sha
-
-
-def _remove(path: Path) -> None:
-    subprocess.run(["git", "-C", str(TREE), "worktree", "remove", "--force", str(path)], capture_output=True)
-    shutil.rmtree(path.parent, ignore_errors=True)
-
-
 def _cache_dir(key: str) -> Path:
     base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
     return base / "buccalmass" / "compare" / key
@@ -247,8 +234,8 @@ def _cache_dir(key: str) -> Path:
 
 def _run(tree: Path, cache: Path, task: str, quick: bool, accuracy: bool = False) -> dict:
     env = dict(os.environ, PYTHONPATH=str(tree / "src"), NUMBA_CACHE_DIR=str(cache), COMPARE_ACCURACY="1" if accuracy else "0")
-    # numba keys its cache files by the source file's path, and every run checks the reference out
-    # in a new folder: the marker is per tree path, so each new checkout's first run is untimed
+    # numba keys its cache files by the source file's path: the marker is per tree path, so a cache
+    # filled from another checkout of the same commit does not count as warm
     marker = cache / f".warm-{task}-{hashlib.sha1(str(tree).encode()).hexdigest()[:12]}"
     if not marker.exists():  # the first run of a task compiles (and fills the cache): untimed
         subprocess.run([sys.executable, str(Path(__file__).resolve()), "--worker", task] + (["--quick"] if quick else []), env=env,
@@ -277,11 +264,12 @@ def main() -> None:
     if args.worker:
         print(json.dumps(worker(args.worker, args.quick)))
         return
-    other, sha = _checkout(args.against)
-    this_tree, checkouts = TREE, [other]
+    from trees import checkout  # beside this script
+
+    sha, other = checkout(args.against)
+    this_tree = TREE
     if args.this is not None:  # a commit of this side, so edits made while it runs do not enter the measurement
-        this_tree, _ = _checkout(args.this)
-        checkouts.append(this_tree)
+        this_tree = checkout(args.this)[1]
     this_key = "this-" + subprocess.check_output([sys.executable, "-c", "import buccalmass; print(buccalmass.source_hash())"],
                                                  env=dict(os.environ, PYTHONPATH=str(this_tree / "src")), text=True).strip()
     trees = {"this": (this_tree, _cache_dir(this_key)), args.against: (other, _cache_dir(sha))}
@@ -290,33 +278,29 @@ def main() -> None:
         tasks.insert(0, "batch")  # the commands' ideal needs each tree's throughput
     report = {"against": f"{args.against} ({sha[:10]})", "load_average_start": os.getloadavg()[0], "cpu_count": os.cpu_count(),
               "quick": args.quick, "tasks": {}}
-    try:
-        for task in tasks:
-            res = {name: _run(tree, cache, task, args.quick, accuracy=(task == "batch" and name == "this")) for name, (tree, cache) in trees.items()}
-            a, b = res["this"], res[args.against]
-            if task in ("batch", "closed_loop"):
-                res["ratio_sims_per_s"] = _ratio(a.get("sims_per_s"), b.get("sims_per_s"))
-            elif task == "one_bite":
-                res["ratio_simulate_ms"] = _ratio(a.get("simulate_ms"), b.get("simulate_ms"))
-            else:
-                for name in trees:
-                    r = res[name]
-                    rate = report["tasks"]["batch"][name].get("sims_per_s")
-                    if "wall_s" in r and rate and r.get("members"):
-                        r["ideal_s"] = r["members"] / rate
-                        r["wall_over_ideal"] = r["wall_s"] / r["ideal_s"]
-                res["ratio_wall_s"] = _ratio(a.get("wall_s"), b.get("wall_s"))
-            report["tasks"][task] = res
-            print(json.dumps({task: res}), file=sys.stderr, flush=True)
-        rep = report["tasks"].get("command:reproduce", {})
-        files = [rep.get(name, {}).get("summary_json") for name in trees]
-        if all(files):
-            from compare_summary import compare_files  # beside this script
+    for task in tasks:
+        res = {name: _run(tree, cache, task, args.quick, accuracy=(task == "batch" and name == "this")) for name, (tree, cache) in trees.items()}
+        a, b = res["this"], res[args.against]
+        if task in ("batch", "closed_loop"):
+            res["ratio_sims_per_s"] = _ratio(a.get("sims_per_s"), b.get("sims_per_s"))
+        elif task == "one_bite":
+            res["ratio_simulate_ms"] = _ratio(a.get("simulate_ms"), b.get("simulate_ms"))
+        else:
+            for name in trees:
+                r = res[name]
+                rate = report["tasks"]["batch"][name].get("sims_per_s")
+                if "wall_s" in r and rate and r.get("members"):
+                    r["ideal_s"] = r["members"] / rate
+                    r["wall_over_ideal"] = r["wall_s"] / r["ideal_s"]
+            res["ratio_wall_s"] = _ratio(a.get("wall_s"), b.get("wall_s"))
+        report["tasks"][task] = res
+        print(json.dumps({task: res}), file=sys.stderr, flush=True)
+    rep = report["tasks"].get("command:reproduce", {})
+    files = [rep.get(name, {}).get("summary_json") for name in trees]
+    if all(files):
+        from compare_summary import compare_files  # beside this script
 
-            report["reproduce_summary_json"] = compare_files(*files, tolerance=1e-9)
-    finally:
-        for path in checkouts:
-            _remove(path)
+        report["reproduce_summary_json"] = compare_files(*files, tolerance=1e-9)
     report["load_average_end"] = os.getloadavg()[0]
     print(json.dumps(report, indent=2))
 

@@ -5,7 +5,7 @@ PATH``, a checkout made beforehand; ``--repeat N``, default 3); prints one JSON 
 DIR`` in a fresh process with ``PYTHONPATH`` at its ``src``; one warm-up run of each first (the
 compiled code cached), then ``--repeat`` rounds alternating the two trees (other, this, other,
 this, ...).  The other commit is checked out once into ``~/.cache/buccalmass/bench/<sha>``
-(:func:`run._checkout`).
+(:func:`trees.checkout`).
 
 Keys: ``this_s`` and ``other_s`` (each run's wall time [s], measured around the process),
 their medians, ``ratio_this_over_other`` (of the medians; < 1 is faster), ``cpu_this_s``,
@@ -33,7 +33,7 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from run import _checkout  # noqa: E402
+from trees import checkout  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -97,7 +97,8 @@ def main() -> None:
         git = ["git", "-C", str(args.other_tree), "rev-parse", "HEAD"]
         sha, other_src = subprocess.run(git, capture_output=True, text=True, check=True).stdout.strip(), str(args.other_tree / "src")
     else:
-        sha, other_src = _checkout(args.against)
+        sha, other_tree = checkout(args.against)
+        other_src = str(other_tree / "src")
     trees = {"other": other_src, "this": str(ROOT / "src")}
     load_start = os.getloadavg()
     runs: dict = {"this": [], "other": []}

@@ -169,22 +169,12 @@ print(json.dumps(out))
 """
 
 
-def _checkout(ref: str) -> tuple[str, str]:
-    """(sha, src folder) of ``ref``, checked out once into ~/.cache/buccalmass/bench/<sha>."""
-    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-    git = ["git", "-C", root]
-    if ref == "merge-base":
-        ref = subprocess.run(git + ["merge-base", "HEAD", "main"], capture_output=True, text=True, check=True).stdout.strip()
-    sha = subprocess.run(git + ["rev-parse", ref], capture_output=True, text=True, check=True).stdout.strip()
-    where = os.path.join(os.path.expanduser("~"), ".cache", "buccalmass", "bench", sha[:12])
-    if not os.path.isdir(where):
-        subprocess.run(git + ["worktree", "add", "--detach", where, sha], capture_output=True, check=True)
-    return sha, os.path.join(where, "src")
-
-
 def side_by_side(ref: str, n: int, repeat: int) -> dict:
     """This tree against commit ``ref``, each in fresh processes, alternating (module docstring)."""
-    sha, other_src = _checkout(ref)
+    from trees import checkout  # beside this script
+
+    sha, other_tree = checkout(ref)
+    other_src = str(other_tree / "src")
     this_src = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "src")
     runs: dict = {"this": [], "other": []}
     for _ in range(2):

@@ -264,7 +264,7 @@ def equilibria(
     i2: str = typer.Option(..., "--i2", help="I2 activation Act, 0 to 1 (paper's maximal: 0.76 = 8 s at 20 Hz)."),
     i1i3: str = typer.Option(..., "--i1i3", help="I1/I3 activation Act, 0 to 1 (maximal: 0.80)."),
     as_json: bool = typer.Option(False, "--json", help="Print the report as JSON."),
-    set_values: Optional[List[str]] = typer.Option(None, "--set", help="Change a parameter: NAME=VALUE."),
+    set_values: Optional[List[str]] = typer.Option(None, "--set", help="Change a parameter: NAME=VALUE (SI units)."),
 ) -> None:
     """Every equilibrium and zone of neutral stability at constant activations, with stability.
     \f
@@ -277,7 +277,7 @@ def equilibria(
     as_json : bool
         ``--json``: Print the report as JSON.
     set_values : list of str or None
-        ``--set``: Change a parameter: NAME=VALUE.
+        ``--set``: Change a parameter: NAME=VALUE (SI units).
     """
     _call("equilibria", **locals())
 
@@ -286,7 +286,7 @@ def equilibria(
 def timing_map(
     out: Path = typer.Option(..., "--out", help="Folder for timing_map.png and timing_map.nc."),
     grid: str = typer.Option("40", "--grid", help="Grid size N (N x N), or NxM (onset delays x frequencies)."),
-    set_values: Optional[List[str]] = typer.Option(None, "--set", help="Change a parameter: NAME=VALUE."),
+    set_values: Optional[List[str]] = typer.Option(None, "--set", help="Change a parameter: NAME=VALUE (SI units)."),
 ) -> None:
     """Peak protraction over I1/I3 onset delay x I1/I3 frequency, with the bite/swallow boundary.
     \f
@@ -297,7 +297,7 @@ def timing_map(
     grid : str
         ``--grid``: Grid size N (N x N), or NxM (onset delays x frequencies).
     set_values : list of str or None
-        ``--set``: Change a parameter: NAME=VALUE.
+        ``--set``: Change a parameter: NAME=VALUE (SI units).
     """
     _call("timing_map", **locals())
 
@@ -306,7 +306,7 @@ def timing_map(
 def bifurcation(
     out: Path = typer.Option(..., "--out", help="Folder for bifurcation.png and the NetCDF data."),
     levels: str = typer.Option("0,0.25,0.5,0.8", "--levels", help="Activations of the held muscle, comma-separated, 0 to 1."),
-    set_values: Optional[List[str]] = typer.Option(None, "--set", help="Change a parameter: NAME=VALUE."),
+    set_values: Optional[List[str]] = typer.Option(None, "--set", help="Change a parameter: NAME=VALUE (SI units)."),
 ) -> None:
     """Equilibria as I2 activation grows at several I1/I3 levels, and the reverse, folds marked.
     \f
@@ -317,7 +317,7 @@ def bifurcation(
     levels : str
         ``--levels``: Activations of the held muscle, comma-separated, 0 to 1.
     set_values : list of str or None
-        ``--set``: Change a parameter: NAME=VALUE.
+        ``--set``: Change a parameter: NAME=VALUE (SI units).
     """
     _call("bifurcation", **locals())
 

@@ -1,11 +1,11 @@
-"""Writing figures: :func:`buccalmass.plotting.write_png` against matplotlib's own ``savefig``."""
+"""Writing figures: :func:`buccalmass.io.write_png` against matplotlib's own ``savefig``."""
 
 import io
 
 import numpy as np
 from matplotlib.figure import Figure
 
-from buccalmass.plotting import write_png
+from buccalmass.io import write_png
 
 
 def _figure():

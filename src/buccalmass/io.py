@@ -37,6 +37,7 @@ __all__ = [
     "header_is_data",
     "jsonable",
     "sidecar_path",
+    "write_png",
     "write_run",
     "write_sidecar",
 ]
@@ -360,8 +361,6 @@ def write_json_and_figures(out: str | Path, documents: dict, figures: dict, *, d
     """
     import json
 
-    from .plotting import write_png
-
     with atomic_directory(out) as folder:
         for name, doc in documents.items():
             with atomic_path(folder / name) as tmp:
@@ -369,6 +368,31 @@ def write_json_and_figures(out: str | Path, documents: dict, figures: dict, *, d
         for name, fig in figures.items():
             with atomic_path(folder / name) as tmp:
                 write_png(fig, tmp, dpi)
+
+
+def write_png(figure, target, dpi: float) -> None:
+    """Write ``figure`` as PNG at ``dpi``, drawn once: the same file as ``figure.savefig(target,
+    format="png", dpi=dpi)``.
+
+    ``savefig`` of a figure with a layout engine (constrained layout) draws it twice: once with
+    rendering disabled to run the layout, then again to render.  Drawing on an Agg canvas at
+    the output's dpi runs the layout inside the one draw that renders; the file (pixels and
+    metadata) is byte for byte the one ``savefig`` writes.  The figure keeps ``dpi`` and the
+    Agg canvas afterwards.
+
+    Parameters
+    ----------
+    figure : matplotlib.figure.Figure
+        The figure.
+    target : str, pathlib.Path or binary file
+        Where to write.
+    dpi : float
+        Resolution [dots per inch].
+    """
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    figure.set_dpi(dpi)
+    FigureCanvasAgg(figure).print_png(target)
 
 
 def atomic_write_text(path: str | Path, text: str) -> None:

@@ -198,7 +198,7 @@ def _save(fig, path: Path) -> None:
     """Write a figure (PNG, :data:`FIGURE_DPI`) or a movie (its own ``savefig``) atomically."""
     from matplotlib.figure import Figure
 
-    from .plotting import write_png
+    from .io import write_png
 
     with atomic_path(path) as tmp:
         if isinstance(fig, Figure):

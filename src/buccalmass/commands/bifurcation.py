@@ -28,7 +28,7 @@ def run(out: Path, levels: str, set_values: Optional[List[str]]) -> None:
     """
     from ..analysis.equilibrium_figures import bifurcation as compute
     from ..io import atomic_directory, atomic_path, check_writable
-    from ..plotting import write_png
+    from ..io import write_png
     from ..plotting.bifurcation import plot_bifurcation
     from ..provenance import provenance, provenance_attrs
 

@@ -80,7 +80,7 @@ def run(
 def _plot(recording: Path, emg: str, eng: str, out: Path, plot: Path, diag) -> None:
     """The spike-sorting PNG; on any failure the stimulus CSV and its sidecar are removed too."""
     from ..io import atomic_path, sidecar_path
-    from ..plotting import write_png
+    from ..io import write_png
     from ..plotting.spikes import plot_spike_sorting
     from ..recordings.readers import read_recording
 

@@ -85,7 +85,7 @@ def run(
     with console.status("fitting") as status:
         result = fit(problem, n_starts=starts, seed=seed, progress=lambda text: status.update(f"fit: {text}"))
 
-    from ..plotting import write_png
+    from ..io import write_png
     from ..plotting.fit import plot_fit
 
     report = result.to_json()

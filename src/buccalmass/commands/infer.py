@@ -113,7 +113,7 @@ def run(
     with console.status("inferring") as status:
         result = infer(problem, n_starts=starts, seed=seed, profiles=profiles, progress=lambda text: status.update(f"infer: {text}"))
 
-    from ..plotting import write_png
+    from ..io import write_png
     from ..plotting.infer import plot_infer
 
     report = result.to_json()

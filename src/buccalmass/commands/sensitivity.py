@@ -70,7 +70,7 @@ def run(
     atomic_write_text(out / "convergence.json", json.dumps(convergence, indent=2) + "\n")
     rows = sa.to_rows(spec, result)
     atomic_write_text(out / "indices.csv", pd.DataFrame(rows).to_csv(index=False, float_format="%.6g"))
-    from ..plotting import write_png
+    from ..io import write_png
     from ..plotting.sensitivity import plot_sensitivity
 
     fig = plot_sensitivity(result["indices"], method, n)

@@ -28,7 +28,7 @@ def run(out: Path, grid: str, set_values: Optional[List[str]]) -> None:
     """
     from ..analysis.timing import timing_map as compute
     from ..io import atomic_directory, atomic_path, check_writable
-    from ..plotting import write_png
+    from ..io import write_png
     from ..plotting.timing import plot_timing_map
     from ..progress import progress_bar
     from ..provenance import provenance, provenance_attrs

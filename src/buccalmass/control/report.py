@@ -166,7 +166,7 @@ def write_figures(out_dir, params: Parameters | None = None) -> list:
     from pathlib import Path
 
     from ..io import atomic_path
-    from ..plotting import write_png
+    from ..io import write_png
     from ..plotting.closed_loop import plot_closed_loop_runs, plot_x_on_sweep
 
     params = params or Parameters.default()

@@ -325,7 +325,7 @@ def run_validation(out_dir: str | Path, params: Parameters | None = None, data_f
         ``equivalence_d``, ``model_runs``, ``figures`` and, if given, ``provenance``.
     """
     from ..io import atomic_directory, atomic_path, atomic_write_text, jsonable
-    from ..plotting import write_png
+    from ..io import write_png
     from ..plotting.validation import plot_curve, plot_metric, plot_why_bite_period, plot_why_swallow_range
     from .model import PHASE, model_values
 

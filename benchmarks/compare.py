@@ -19,7 +19,7 @@ Tasks (the public API both trees have):
   against its compiled core (``dopri.run_members`` on the same arrays): ``simulate_ms``,
   ``core_ms``, ``ratio``; and the same call returning the summary as arrays
   (``output="arrays"``, no xarray Dataset), where the tree has it: ``arrays_ms``,
-  ``arrays_ratio``;
+  ``arrays_ratio``; the three calls alternate, each time a median;
 * ``commands``: ``timing-map --grid 40``, the README's ``fit`` example, ``sensitivity
   sensitivity-hinge --n 256`` and ``reproduce``, each as one CLI call in the worker process:
   ``wall_s``, the members its solvers integrated and the time spent inside them (counted by
@@ -59,6 +59,17 @@ def _median(fn, repeats: int) -> float:
         times.append(time.perf_counter() - t0)
     times.sort()
     return times[len(times) // 2]
+
+
+def _medians(fns, repeats: int) -> list[float]:
+    """Median wall time [s] of each of ``fns``, called in turn ``repeats`` times (alternating)."""
+    times = [[] for _ in fns]
+    for _ in range(repeats):
+        for fn, ts in zip(fns, times):
+            t0 = time.perf_counter()
+            fn()
+            ts.append(time.perf_counter() - t0)
+    return [sorted(ts)[len(ts) // 2] for ts in times]
 
 
 def _bite_batch(n: int):
@@ -132,17 +143,17 @@ def task_one_bite(quick: bool) -> dict:
                           solver.max_steps, True, states, works, carries)
 
     core()
-    repeats = 20 if quick else 60
-    sim = _median(call, repeats)
-    cor = _median(core, repeats)
-    out = {"simulate_ms": 1e3 * sim, "core_ms": 1e3 * cor, "ratio": sim / cor}
+    arrays = lambda: simulate(stim, form="quasi-static", save=save, output="arrays")  # noqa: E731
     try:
-        arrays = lambda: simulate(stim, form="quasi-static", save=save, output="arrays")  # noqa: E731
         arrays()
     except TypeError:  # a tree without output=
-        return out
-    arr = _median(arrays, repeats)
-    return {**out, "arrays_ms": 1e3 * arr, "arrays_ratio": arr / cor}
+        arrays = None
+    repeats = 20 if quick else 60
+    # the calls alternate, so that each ratio compares times taken under the same conditions
+    # (this machine's speed drifts within seconds)
+    sim, cor, *arr = _medians([call, core] + ([arrays] if arrays else []), repeats)
+    out = {"simulate_ms": 1e3 * sim, "core_ms": 1e3 * cor, "ratio": sim / cor}
+    return out if arrays is None else {**out, "arrays_ms": 1e3 * arr[0], "arrays_ratio": arr[0] / cor}
 
 
 class _Counter:

@@ -109,7 +109,7 @@ def check_members(status, message, time, courses, P, integration_error=None) -> 
                 status[b], message[b] = reason
     ok = status == "ok"
     message[ok] = "integration succeeded and passed the self-checks"
-    return np.flatnonzero(~ok)
+    return (~ok).nonzero()[0]
 
 
 def _check_one(b, time, courses, p, integration_error):

@@ -129,10 +129,11 @@ def initial_states(P) -> np.ndarray:
     numpy.ndarray
         States, shape (members, N_STATE), columns as :func:`initial_state`.
     """
-    y = np.zeros((len(P), N_STATE))
-    y[:, S_X] = P["rest_position"]
-    y[:, S_A_I2] = -P["activation_offset"]
-    y[:, S_A_I1I3] = P["i1i3_activation_floor"]
+    fields = P.view(np.ndarray)  # plain field views (a recarray's own indexing costs microseconds per field)
+    y = np.zeros((len(fields), N_STATE))
+    y[:, S_X] = fields["rest_position"]
+    y[:, S_A_I2] = -fields["activation_offset"]
+    y[:, S_A_I1I3] = fields["i1i3_activation_floor"]
     return y
 
 

@@ -114,6 +114,11 @@ _DTYPES = {"status": object, "message": object, "i1i3_protracts": bool, "steps":
            "n_events": np.int64, "located_events": np.int64, "event_neuron": object, "event_value": np.int8}
 _COURSES = TIME_COURSES + LOOP_COURSES
 _SUMMARIES = SUMMARY + LOOP_SUMMARY
+#: (name, dtype) of each kind in the schema's order, and the names of each kind (for build_arrays)
+_TYPED = {kind: tuple((v.name, _DTYPES.get(v.name, float)) for v in variables)
+          for kind, variables in (("courses", _COURSES), ("summary", _SUMMARIES), ("events", EVENT_LOG))}
+_NAMES = {kind: frozenset(name for name, _ in typed) for kind, typed in _TYPED.items()}
+_ORDER = {kind: {name: (i, dtype) for i, (name, dtype) in enumerate(typed)} for kind, typed in _TYPED.items()}
 
 
 def _attrs(name: str) -> dict[str, str]:
@@ -152,14 +157,15 @@ def build_arrays(courses: Mapping[str, np.ndarray], summary: Mapping[str, np.nda
     KeyError
         For a name not in the schema.
     """
-    events = events or {}
-    unknown = (sorted(set(courses) - {v.name for v in _COURSES}) + sorted(set(summary) - {v.name for v in _SUMMARIES})
-               + sorted(set(events) - {v.name for v in EVENT_LOG}))
+    given = {"courses": courses, "summary": summary, "events": events or {}}
+    unknown = [name for kind, values in given.items() for name in sorted(set(values) - _NAMES[kind])]
     if unknown:
         raise KeyError(f"not in the output schema: {', '.join(unknown)}")
-    out = {v.name: np.asarray(courses[v.name], dtype=float) for v in _COURSES if v.name in courses}
-    out.update({v.name: np.asarray(summary[v.name], dtype=_DTYPES.get(v.name, float)) for v in _SUMMARIES if v.name in summary})
-    out.update({v.name: np.asarray(events[v.name], dtype=_DTYPES.get(v.name, float)) for v in EVENT_LOG if v.name in events})
+    out = {}
+    for kind, values in given.items():
+        order = _ORDER[kind]
+        for name in sorted(values, key=order.__getitem__):
+            out[name] = np.asarray(values[name], dtype=order[name][1])
     return out
 
 

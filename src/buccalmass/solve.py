@@ -170,7 +170,7 @@ def simulate(
     problem = _problem(stimuli, param_list, form, solver, tolerances, save, duration, progress)
     raw = solver.solve(problem)
     time, courses, summary = _assemble(raw, problem, solver, stimuli, save.courses)
-    failed = np.flatnonzero(summary["status"] != "ok")
+    failed = (summary["status"] != "ok").nonzero()[0]
     if failed.size and on_failure == "raise":
         k = int(failed[0])
         message = summary["message"][k]
@@ -274,8 +274,9 @@ def _segments(stimuli, duration: float, n: int):
     if len(stimuli) == 1:  # one stimulus: its own arrays, no padding
         s = stimuli[0]
         t = s.time_s
-        start = int(np.count_nonzero(t <= 0.0))  # as below, for one row
-        count = int(np.count_nonzero((t > 0.0) & (t < duration)))
+        # as below, for one row; its breakpoints are sorted: the counts are two binary searches
+        start = int(t.searchsorted(0.0, side="right"))
+        count = int(t.searchsorted(duration, side="left")) - start
         e = np.empty(count + 2)
         e[0], e[1:-1], e[-1] = 0.0, t[start:start + count], duration
         freqs = []
@@ -480,7 +481,8 @@ def _self_checks(raw: RawSolution, problem: Problem, solver, courses) -> dict:
     tighter tolerances) and its difference from the quasi-static form (the compiled
     solver at 100 times tighter tolerances: cheap, and then accurate to ~1e-8 BML)."""
     n = problem.n
-    out = {k: np.full(n, np.nan) for k in ("integration_error_bml", "form_difference_bml", "form_difference_time_s")}
+    # one NaN block, a row per variable (one allocation)
+    out = dict(zip(("integration_error_bml", "form_difference_bml", "form_difference_time_s"), np.full((3, n), np.nan)))
     if problem.form != "full" or courses is None:
         return out
     tight = replace(problem, tolerances=problem.tolerances.tighter(checks.CHECK_FACTOR), progress=None, summary_only=False)
@@ -516,8 +518,9 @@ def _assemble(raw: RawSolution, problem: Problem, solver, stimuli, wanted=None) 
     status, message = raw.status.copy(), raw.message.copy()
     failed = checks.check_members(status, message, problem.time, courses, problem.P, extra["integration_error_bml"]
                                   if getattr(solver, "checks_accuracy", False) and problem.form == "full" else None)
-    for name in FAILED_NAN:
-        summary[name][failed] = np.nan
+    if failed.size:
+        for name in FAILED_NAN:
+            summary[name][failed] = np.nan
     summary["i1i3_protracts"] = np.array([i1i3_protracts(x) if s == "ok" else False for x, s in zip(summary["i1i3_protraction_impulse_ns"], status)])
     summary.update(extra, status=status, message=message)
     if courses is not None and failed.size:

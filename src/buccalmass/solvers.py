@@ -164,8 +164,10 @@ class RawSolution:
 
 def _raw(problem: Problem, states) -> RawSolution:
     n = problem.n
+    # object arrays from lists: np.full of an object costs more than the list for any n
     return RawSolution(
-        problem.time, states, np.full(n, outcome.name(outcome.OK), dtype=object), np.full(n, outcome.message(outcome.OK), dtype=object),
+        problem.time, states, np.array([outcome.name(outcome.OK)] * n, dtype=object),
+        np.array([outcome.message(outcome.OK)] * n, dtype=object),
         np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64), {},
     )
 
@@ -487,7 +489,7 @@ class DormandPrince:
         raw = _raw(problem, states)
         raw.steps[:] = carries[:, dopri.C_STEPS]
         raw.rhs_evaluations[:] = carries[:, dopri.C_NFEV]
-        for b in np.flatnonzero(codes != dopri.OK):
+        for b in (codes != dopri.OK).nonzero()[0]:
             raw.status[b] = outcome.name(codes[b])
             raw.message[b] = outcome.message(codes[b], t=carries[b, dopri.C_T_FAIL], max_steps=self.max_steps)
         # columns of fresh arrays (the carries and works are this call's own): no copies

@@ -50,7 +50,7 @@ from ..errors import InputError
 from ..params import Parameters
 from ..reference import IN_VIVO_PEAK_BML
 from ..solve import SaveAt, simulate
-from ..solvers import DOP853
+from ..solvers import Tolerances
 from ..stimulus import Stimulus, square_pulses
 from .settling import basin_boundary
 from .static import _activation_at, _activation_law, activation_curve
@@ -208,6 +208,10 @@ def _basin_table(p, n: int = 41):
     return lookup
 
 
+#: Tolerances of the I2-only run that :func:`predicted_bite` reads x_2(t) and Act_I2(t) from.
+I2_ONLY_TOLERANCES = Tolerances(1e-9, 1e-9)
+
+
 def predicted_bite(delays_s, freqs_hz, params=None, protocol: TimingProtocol = TimingProtocol()) -> xr.Dataset:
     """The basin-boundary prediction of the map (module docstring).
 
@@ -235,8 +239,11 @@ def predicted_bite(delays_s, freqs_hz, params=None, protocol: TimingProtocol = T
     p = params.record
     delays = np.asarray(delays_s, float)
     freqs = np.asarray(freqs_hz, float)
-    i2_only = simulate(square_pulses(i2=[(protocol.i2_hz, 0.0, protocol.i2_duration_s)]), params,
-                       form="quasi-static", solver=DOP853(), duration=protocol.duration_s + 1.0)
+    # the compiled solver at rtol 1e-9: x_2 within 6e-7 BML of an rtol-1e-11 run (SciPy's DOP853 at
+    # its default 1e-7: 4e-6 BML, at ten times the cost), on the default 1-ms grid
+    i2_only = simulate(square_pulses(i2=[(protocol.i2_hz, 0.0, protocol.i2_duration_s)]), params, form="quasi-static",
+                       tolerances=I2_ONLY_TOLERANCES, save=SaveAt(courses=("x_bml", "act_i2")),
+                       duration=protocol.duration_s + 1.0)
     t2, x2, act2 = i2_only.time.values, i2_only.x_bml.values, i2_only.act_i2.values
     shape = (freqs.size, delays.size)
     pred = np.zeros(shape, dtype=np.int8)

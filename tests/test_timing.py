@@ -107,3 +107,20 @@ def test_the_command_writes_the_png_and_the_netcdf(tmp_path, capsys):
     back = xr.open_dataset(tmp_path / "tm" / "timing_map.nc")
     assert back["peak_protraction_bml"].shape == (2, 2) and "timing_map.png, timing_map.nc" in out
     assert sorted(p.name for p in (tmp_path / "tm").iterdir()) == ["timing_map.nc", "timing_map.png"]
+
+
+def test_the_i2_only_trace_of_the_prediction_is_accurate_to_its_stated_bound():
+    """predicted_bite reads x_2(t) from the compiled solver at I2_ONLY_TOLERANCES; the comment there
+    states it lies within 6e-7 BML of a tight run (bound 1e-6 here; measured from this code: 5.8e-7
+    against SciPy's DOP853 at rtol 1e-11, an independent integrator)."""
+    from buccalmass.analysis.timing import I2_ONLY_TOLERANCES
+    from buccalmass.solve import SaveAt, simulate
+    from buccalmass.solvers import DOP853, Tolerances
+    from buccalmass.stimulus import square_pulses
+
+    pr = TimingProtocol()
+    stim = square_pulses(i2=[(pr.i2_hz, 0.0, pr.i2_duration_s)])
+    run = lambda **kw: simulate(stim, form="quasi-static", duration=pr.duration_s + 1.0, save=SaveAt(courses=("x_bml",)), **kw)  # noqa: E731
+    x = run(tolerances=I2_ONLY_TOLERANCES).x_bml.values
+    ref = run(solver=DOP853(), tolerances=Tolerances(1e-11, 1e-11)).x_bml.values
+    assert np.max(np.abs(x - ref)) < 1e-6

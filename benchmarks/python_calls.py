@@ -9,7 +9,13 @@ timings of ``--calls`` calls each, microseconds per call):
   record (numba types the record argument on every call);
 * ``net_force_row_us``: the same force through :func:`buccalmass.analysis.equilibria._net_force_at`,
   the parameters as a one-element array (:attr:`~buccalmass.params.Parameters.row`);
-* ``record_over_row``: the ratio of the two, and ``same_value``: both calls give the same float.
+* ``record_over_row``: the ratio of the two, and ``same_value``: both calls give the same float;
+* ``one_run_python_us``: what ``simulate(..., save=SaveAt(summary_only=True), output="arrays")``
+  of one 8.5-s bite costs around its compiled core: the same call with ``dopri.run_members``
+  replaced by a function that copies a real run's results (every Python call, no integration);
+  ``one_run_core_us``: the core itself (``dopri.run_members`` on the same arrays), the two
+  alternating; ``python_over_core``: their ratio (the issue's one-bite target, 1.5x the core,
+  leaves 0.5).
 
 The equilibria, the timing map's basin-boundary prediction and the continuation call the force
 from Python thousands to hundreds of thousands of times (brentq, finite differences), which is why
@@ -34,6 +40,51 @@ def _per_call_us(fn, calls: int, repeat: int) -> float:
     return 1e6 * statistics.median(times)
 
 
+def _one_run(calls: int, repeat: int) -> dict:
+    import numpy as np
+
+    from buccalmass import dopri
+    from buccalmass.dynamics import N_STATE
+    from buccalmass.params import Parameters
+    from buccalmass.solve import SaveAt, _problem, simulate
+    from buccalmass.solvers import DormandPrince
+    from buccalmass.stimulus import parse_pulses
+
+    stim, save = parse_pulses("i2=20@0-5;i1i3=20@3-8.5"), SaveAt(summary_only=True)
+    run = lambda: simulate(stim, form="quasi-static", save=save, output="arrays")  # noqa: E731
+    run()
+    solver = DormandPrince()
+    pb = _problem([stim], [Parameters.default()], "quasi-static", solver, None, save, None, None)
+    atol = solver._atol(pb)  # noqa: SLF001  the solver's own arrays, so the core does the same work
+    states, works, carries = np.full((1, 1, N_STATE), np.nan), np.empty((1, 2, dopri.N_WORK)), np.empty((1, dopri.N_CARRY))
+    real = dopri.run_members
+
+    def core():
+        real(0, 1, pb.P, pb.y0, pb.edges, pb.f_i2, pb.f_i1i3, pb.n_seg, pb.time, pb.tolerances.rtol, atol,
+             solver.max_steps, True, states, works, carries)
+
+    core()
+    done_works, done_carries = works.copy(), carries.copy()
+
+    def copier(lo, hi, *args):  # the kernel's outputs, as the real run left them
+        args[-2][:], args[-1][:] = done_works, done_carries
+
+    def python_only():
+        dopri.run_members = copier
+        try:
+            run()
+        finally:
+            dopri.run_members = real
+
+    python_only()
+    py, co = [], []
+    for _ in range(repeat):
+        py.append(_per_call_us(python_only, calls, 1))
+        co.append(_per_call_us(core, calls, 1))
+    py_us, core_us = statistics.median(py), statistics.median(co)
+    return {"one_run_python_us": py_us, "one_run_core_us": core_us, "python_over_core": py_us / core_us}
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--calls", type=int, default=20_000)
@@ -52,8 +103,9 @@ def main() -> None:
     record_us = _per_call_us(by_record, args.calls, args.repeat)
     row_us = _per_call_us(by_row, args.calls, args.repeat)
     field_us = _per_call_us(lambda: p.rest_position, args.calls, args.repeat)
+    one_run = _one_run(max(1, args.calls // 20), args.repeat)
     print(json.dumps({"record_field_us": field_us, "net_force_record_us": record_us, "net_force_row_us": row_us,
-                      "record_over_row": record_us / row_us, "same_value": bool(same), "calls": args.calls,
+                      "record_over_row": record_us / row_us, "same_value": bool(same), **one_run, "calls": args.calls,
                       "repeat": args.repeat}, indent=2))
 
 

@@ -19,7 +19,7 @@ Tasks (the public API both trees have):
   against its compiled core (``dopri.run_members`` on the same arrays): ``simulate_ms``,
   ``core_ms``, ``ratio``; and the same call returning the summary as arrays
   (``output="arrays"``, no xarray Dataset), where the tree has it: ``arrays_ms``,
-  ``arrays_ratio``; the three calls alternate, each time a median;
+  ``arrays_core_ms``, ``arrays_ratio``; each call alternates with the core (medians);
 * ``commands``: ``timing-map --grid 40``, the README's ``fit`` example, ``sensitivity
   sensitivity-hinge --n 256`` and ``reproduce``, each as one CLI call in the worker process:
   ``wall_s``, the members its solvers integrated and the time spent inside them (counted by
@@ -149,11 +149,16 @@ def task_one_bite(quick: bool) -> dict:
     except TypeError:  # a tree without output=
         arrays = None
     repeats = 20 if quick else 60
-    # the calls alternate, so that each ratio compares times taken under the same conditions
-    # (this machine's speed drifts within seconds)
-    sim, cor, *arr = _medians([call, core] + ([arrays] if arrays else []), repeats)
+    # each call alternates with the core, so that each ratio compares times taken under the same
+    # conditions (this machine's speed drifts within seconds); the two calls in separate loops (a
+    # Dataset's construction before each arrays call would evict the arrays call's Python from the
+    # caches)
+    sim, cor = _medians([call, core], repeats)
     out = {"simulate_ms": 1e3 * sim, "core_ms": 1e3 * cor, "ratio": sim / cor}
-    return out if arrays is None else {**out, "arrays_ms": 1e3 * arr[0], "arrays_ratio": arr[0] / cor}
+    if arrays is None:
+        return out
+    arr, cor_arrays = _medians([arrays, core], repeats)
+    return {**out, "arrays_ms": 1e3 * arr, "arrays_core_ms": 1e3 * cor_arrays, "arrays_ratio": arr / cor_arrays}
 
 
 class _Counter:

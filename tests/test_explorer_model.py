@@ -109,6 +109,22 @@ def test_explore_refuses_a_busy_port_and_a_bad_params_file(tmp_path, capsys):
     assert code == 2 and "sphere_radius" in err
 
 
+def test_the_page_uses_no_parameter_this_panel_deprecates():
+    """The widgets are built with the names the installed Panel knows (explorer.app._widget):
+    Panel 1.9 deprecates ``name`` and ``button_type`` (PendingDeprecationWarning), Panel 1.5 (the
+    lowest allowed, run by CI's lowest-versions suite) has only those."""
+    pytest.importorskip("panel")
+    import warnings
+
+    from buccalmass.explorer.app import Explorer
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", PendingDeprecationWarning)
+        warnings.simplefilter("error", DeprecationWarning)
+        page = Explorer()
+    assert page.preset.name == "preset" and page.reset.name == "reset to defaults"
+
+
 def test_downloads_give_the_run_the_parameters_and_the_command(tmp_path):
     pytest.importorskip("panel")
     from buccalmass.explorer.app import Explorer

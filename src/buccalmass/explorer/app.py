@@ -42,10 +42,26 @@ _BAND_COLOURS = {"bite": "purple", "swallow": "green"}
 _PLOT_POINTS = 1200  # time courses are sent to the browser at about this many points
 
 
+#: Widget parameters Panel 1.9 renamed (the old names deprecated there, to go in Panel 2.0): old -> new.
+_RENAMED = {"name": "label", "button_type": "color"}
+
+
+def _widget(kind, **params):
+    """A widget of class ``kind``, its parameters under the names this Panel knows.
+
+    ``params`` use Panel 1.5's names (the lowest version allowed); each of :data:`_RENAMED` is
+    passed under its new name where the class has a parameter of that name (``kind.param``).
+    """
+    for old, new in _RENAMED.items():
+        if old in params and new in kind.param:
+            params[new] = params.pop(old)
+    return kind(**params)
+
+
 def _float_slider(name: str, start: float, end: float, step: float, value: float, key: str):
     """A slider with a number box; ``key`` names it for scripts and tests (CSS class ``bm-KEY``)."""
-    return pn.widgets.EditableFloatSlider(name=name, start=start, end=end, step=step, value=value, width=280,
-                                          fixed_start=start, fixed_end=end, css_classes=[f"bm-{key}"])
+    return _widget(pn.widgets.EditableFloatSlider, name=name, start=start, end=end, step=step, value=value, width=280,
+                   fixed_start=start, fixed_end=end, css_classes=[f"bm-{key}"])
 
 
 class Explorer:
@@ -79,7 +95,7 @@ class Explorer:
     # ------------------------------------------------------------------ controls
     def _build_controls(self) -> None:
         w = pn.widgets
-        self.preset = w.Select(name="preset", options=[_CUSTOM, *PRESETS], value=PRESETS[0], width=280, css_classes=["bm-preset"])
+        self.preset = _widget(w.Select, name="preset", options=[_CUSTOM, *PRESETS], value=PRESETS[0], width=280, css_classes=["bm-preset"])
         self.i2_hz = _float_slider("I2 frequency [Hz]", 0.0, 40.0, 0.5, 20.0, "i2-hz")
         self.i2_on = _float_slider("I2 on [s]", 0.0, 20.0, 0.05, 0.0, "i2-on")
         self.i2_off = _float_slider("I2 off [s]", 0.0, 20.0, 0.05, 8.0, "i2-off")
@@ -87,12 +103,12 @@ class Explorer:
         self.i1i3_on = _float_slider("I1/I3 onset [s]", 0.0, 20.0, 0.05, 3.0, "i1i3-on")
         self.i1i3_off = _float_slider("I1/I3 offset [s]", 0.0, 20.0, 0.05, 8.0, "i1i3-off")
         self.duration = _float_slider("run length [s]", 0.5, 20.0, 0.5, 8.0, "duration")
-        self.param_name = w.Select(name="parameter (any, by name)", options=list(PARAMETER_NAMES),
+        self.param_name = _widget(w.Select, name="parameter (any, by name)", options=list(PARAMETER_NAMES),
                                    value="i2_max_force", width=280)
-        self.param_value = w.FloatInput(name="value (SI units)", value=self.base["i2_max_force"], width=280)
+        self.param_value = _widget(w.FloatInput, name="value (SI units)", value=self.base["i2_max_force"], width=280)
         self.param_help = pn.pane.HTML("", width=280, styles={"font-size": "11px"})
         self.overrides_view = pn.pane.HTML("", width=280, styles={"font-size": "12px"})
-        self.reset = w.Button(name="reset to defaults", button_type="warning", width=280)
+        self.reset = _widget(w.Button, name="reset to defaults", button_type="warning", width=280)
         self.message = pn.pane.HTML("", width=280, styles={"color": "firebrick", "font-size": "12px"})
         self.download_csv = w.FileDownload(callback=self._run_bytes(".csv"), filename="run.csv", label="run as CSV", width=135)
         self.download_nc = w.FileDownload(callback=self._run_bytes(".nc"), filename="run.nc", label="run as NetCDF", width=135)
@@ -221,7 +237,7 @@ class Explorer:
         self.cut_title = self.cut_figure.text(0.5, 0.975, "", fontsize=10, ha="center", va="top")
         self._cut_background = None
         self.cut_pane = pn.pane.PNG(None, width=439, height=302)
-        self.player = pn.widgets.Player(name="time", start=0, end=160, value=0, interval=150, loop_policy="once",
+        self.player = _widget(pn.widgets.Player, name="time", start=0, end=160, value=0, interval=150, loop_policy="once",
                                         width=430, show_value=False, step=1)
         self.player.param.watch(self._on_time, "value")
         self.time_text = pn.pane.HTML("", width=440)
@@ -399,7 +415,7 @@ class Explorer:
 
     # ------------------------------------------------------------------ timing map
     def _build_timing_tab(self) -> None:
-        self.map_button = pn.widgets.Button(name="compute the timing map (17 x 16 runs)", button_type="primary", width=300, css_classes=["bm-map-button"])
+        self.map_button = _widget(pn.widgets.Button, name="compute the timing map (17 x 16 runs)", button_type="primary", width=300, css_classes=["bm-map-button"])
         self.map_button.on_click(self._on_map)
         self.map_source = ColumnDataSource({"d": [], "f": [], "peak": [], "w": [], "h": [], "bite": []})
         self.map = figure(height=420, width=620, tools="tap", toolbar_location=None, name="timing_map",

@@ -114,11 +114,9 @@ _DTYPES = {"status": object, "message": object, "i1i3_protracts": bool, "steps":
            "n_events": np.int64, "located_events": np.int64, "event_neuron": object, "event_value": np.int8}
 _COURSES = TIME_COURSES + LOOP_COURSES
 _SUMMARIES = SUMMARY + LOOP_SUMMARY
-#: (name, dtype) of each kind in the schema's order, and the names of each kind (for build_arrays)
-_TYPED = {kind: tuple((v.name, _DTYPES.get(v.name, float)) for v in variables)
+#: Per kind of variable (for build_arrays): name -> (its place in the schema's order, its dtype)
+_ORDER = {kind: {v.name: (i, _DTYPES.get(v.name, float)) for i, v in enumerate(variables)}
           for kind, variables in (("courses", _COURSES), ("summary", _SUMMARIES), ("events", EVENT_LOG))}
-_NAMES = {kind: frozenset(name for name, _ in typed) for kind, typed in _TYPED.items()}
-_ORDER = {kind: {name: (i, dtype) for i, (name, dtype) in enumerate(typed)} for kind, typed in _TYPED.items()}
 
 
 def _attrs(name: str) -> dict[str, str]:
@@ -158,7 +156,7 @@ def build_arrays(courses: Mapping[str, np.ndarray], summary: Mapping[str, np.nda
         For a name not in the schema.
     """
     given = {"courses": courses, "summary": summary, "events": events or {}}
-    unknown = [name for kind, values in given.items() for name in sorted(set(values) - _NAMES[kind])]
+    unknown = [name for kind, values in given.items() for name in sorted(set(values) - _ORDER[kind].keys())]
     if unknown:
         raise KeyError(f"not in the output schema: {', '.join(unknown)}")
     out = {}

@@ -6,4 +6,3 @@ Matplotlib is used with the non-interactive Agg backend (no screen needed).
 import matplotlib
 
 matplotlib.use("Agg")
-

@@ -324,8 +324,7 @@ def run_validation(out_dir: str | Path, params: Parameters | None = None, data_f
         ``rows``, ``curves``, ``counts``, ``why``, ``power``, ``alpha``, ``data_files``,
         ``equivalence_d``, ``model_runs``, ``figures`` and, if given, ``provenance``.
     """
-    from ..io import atomic_directory, atomic_path, atomic_write_text, jsonable
-    from ..io import write_png
+    from ..io import atomic_directory, atomic_path, atomic_write_text, jsonable, write_png
     from ..plotting.validation import plot_curve, plot_metric, plot_why_bite_period, plot_why_swallow_range
     from .model import PHASE, model_values
 

@@ -51,16 +51,6 @@ BITE = "i2=20@0-5;i1i3=20@3-8.5"
 # --------------------------------------------------------------------------- the worker (runs inside one tree)
 
 
-def _median(fn, repeats: int) -> float:
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    times.sort()
-    return times[len(times) // 2]
-
-
 def _medians(fns, repeats: int) -> list[float]:
     """Median wall time [s] of each of ``fns``, called in turn ``repeats`` times (alternating)."""
     times = [[] for _ in fns]
@@ -95,7 +85,7 @@ def task_batch(quick: bool) -> dict:
     stimuli, params = _bite_batch(n)
     run = lambda: simulate(stimuli, params, form="quasi-static", save=SaveAt(summary_only=True), duration=8.5)  # noqa: E731
     simulate(stimuli[:8], params[:8], form="quasi-static", save=SaveAt(summary_only=True), duration=8.5)  # warm
-    wall = _median(run, 3 if quick else 2)
+    wall = _medians([run], 3 if quick else 2)[0]
     out = {"members": n, "wall_s": wall, "sims_per_s": n / wall}
     if os.environ.get("COMPARE_ACCURACY") == "1":
         peaks = run()["peak_protraction_bml"].values[:16]
@@ -113,36 +103,45 @@ def task_closed_loop(quick: bool) -> dict:
     n = 100 if quick else 1000
     x_on = np.linspace(0.10, 0.32, n)
     simulate_closed_loop("reduced-swallow", duration=30.0, thresholds={"x_on": x_on[:4]}, summary_only=True)  # warm
-    wall = _median(lambda: simulate_closed_loop("reduced-swallow", duration=30.0, thresholds={"x_on": x_on}, summary_only=True), 3 if quick else 2)
+    wall = _medians([lambda: simulate_closed_loop("reduced-swallow", duration=30.0, thresholds={"x_on": x_on}, summary_only=True)],
+                    3 if quick else 2)[0]
     return {"members": n, "wall_s": wall, "sims_per_s": n / wall}
 
 
-def task_one_bite(quick: bool) -> dict:
+def one_bite_core():
+    """(the bite's stimulus, its ``SaveAt(summary_only=True)``, the compiled core of its
+    ``simulate`` call: ``dopri.run_members`` on the solver's own arrays, so it does the same work;
+    the core returns its ``works`` and ``carries``).  Shared with ``python_calls.py``."""
     import numpy as np
 
     from buccalmass import dopri
     from buccalmass.dynamics import N_STATE
     from buccalmass.params import Parameters
-    from buccalmass.solve import SaveAt, _problem, simulate
+    from buccalmass.solve import SaveAt, _problem
     from buccalmass.solvers import DormandPrince
     from buccalmass.stimulus import parse_pulses
 
-    stim = parse_pulses(BITE)
-    save = SaveAt(summary_only=True)
-    call = lambda: simulate(stim, form="quasi-static", save=save)  # noqa: E731
-    call()
+    stim, save = parse_pulses(BITE), SaveAt(summary_only=True)
     solver = DormandPrince()
     pb = _problem([stim], [Parameters.default()], "quasi-static", solver, None, save, None, None)
-    atol = solver._atol(pb)  # noqa: SLF001  the solver's own arrays, so the core does the same work
-    states = np.full((1, 1, N_STATE), np.nan)
-    works = np.empty((1, 2, dopri.N_WORK))
-    carries = np.empty((1, dopri.N_CARRY))
+    atol = solver._atol(pb)  # noqa: SLF001  the solver's own arrays
+    states, works, carries = np.full((1, 1, N_STATE), np.nan), np.empty((1, 2, dopri.N_WORK)), np.empty((1, dopri.N_CARRY))
 
     def core():
         dopri.run_members(0, 1, pb.P, pb.y0, pb.edges, pb.f_i2, pb.f_i1i3, pb.n_seg, pb.time, pb.tolerances.rtol, atol,
                           solver.max_steps, True, states, works, carries)
+        return works, carries
 
     core()
+    return stim, save, core
+
+
+def task_one_bite(quick: bool) -> dict:
+    from buccalmass.solve import simulate
+
+    stim, save, core = one_bite_core()
+    call = lambda: simulate(stim, form="quasi-static", save=save)  # noqa: E731
+    call()
     arrays = lambda: simulate(stim, form="quasi-static", save=save, output="arrays")  # noqa: E731
     try:
         arrays()

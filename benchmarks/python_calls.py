@@ -41,30 +41,16 @@ def _per_call_us(fn, calls: int, repeat: int) -> float:
 
 
 def _one_run(calls: int, repeat: int) -> dict:
-    import numpy as np
+    from compare import one_bite_core  # the same bite and core as compare.py's one_bite
 
     from buccalmass import dopri
-    from buccalmass.dynamics import N_STATE
-    from buccalmass.params import Parameters
-    from buccalmass.solve import SaveAt, _problem, simulate
-    from buccalmass.solvers import DormandPrince
-    from buccalmass.stimulus import parse_pulses
+    from buccalmass.solve import simulate
 
-    stim, save = parse_pulses("i2=20@0-5;i1i3=20@3-8.5"), SaveAt(summary_only=True)
+    stim, save, core = one_bite_core()
     run = lambda: simulate(stim, form="quasi-static", save=save, output="arrays")  # noqa: E731
     run()
-    solver = DormandPrince()
-    pb = _problem([stim], [Parameters.default()], "quasi-static", solver, None, save, None, None)
-    atol = solver._atol(pb)  # noqa: SLF001  the solver's own arrays, so the core does the same work
-    states, works, carries = np.full((1, 1, N_STATE), np.nan), np.empty((1, 2, dopri.N_WORK)), np.empty((1, dopri.N_CARRY))
     real = dopri.run_members
-
-    def core():
-        real(0, 1, pb.P, pb.y0, pb.edges, pb.f_i2, pb.f_i1i3, pb.n_seg, pb.time, pb.tolerances.rtol, atol,
-             solver.max_steps, True, states, works, carries)
-
-    core()
-    done_works, done_carries = works.copy(), carries.copy()
+    done_works, done_carries = (a.copy() for a in core())
 
     def copier(lo, hi, *args):  # the kernel's outputs, as the real run left them
         args[-2][:], args[-1][:] = done_works, done_carries

@@ -33,9 +33,7 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from trees import checkout  # noqa: E402
-
-ROOT = Path(__file__).resolve().parent.parent
+from trees import ROOT, checkout  # noqa: E402
 
 
 def _children_cpu_s() -> float:

@@ -145,6 +145,7 @@ def test_cli_fit_with_offset_writes_a_params_file_every_command_reads(tmp_path, 
     assert code == 0, err
     assert sorted(p.name for p in out.iterdir()) == ["fit.json", "fit.png", "params.json"]
     report = json.loads((out / "fit.json").read_text())
+    assert report["provenance"]["command"].startswith("buccalmass fit ") and report["provenance"]["version"]
     entry = report["parameters"]["i2_max_force"]
     assert set(entry) >= {"estimate", "stderr", "ci95", "profile_ci95", "identified", "unit"}
     assert report["status"] == "converged" and entry["identified"] == "identified"

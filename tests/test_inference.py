@@ -147,6 +147,7 @@ def test_a_burst_pattern_with_noise_is_recovered(tmp_path, capsys):
     assert code == 0, err
     assert sorted(p.name for p in out.iterdir()) == ["infer.json", "infer.png", "stimulus.csv"]
     report = json.loads((out / "infer.json").read_text())
+    assert report["provenance"]["command"].startswith("buccalmass infer ") and report["provenance"]["parameters"] == "default"
     features = report["features"]
     for name, truth in TRUE_FEATURES.items():
         entry = features[name]

@@ -71,6 +71,8 @@ def test_morris_gives_no_effect_to_the_factor_that_cannot_matter(tmp_path):
         assert table["i1i3_activation_b"]["mu_star"] == 0.0  # every elementary effect is exactly 0
         assert set(table["i2_max_force"]) == {"mu_star", "mu_star_conf", "sigma"}
     assert indices["peak_protraction_bml"]["i2_max_force"]["mu_star"] > 0
+    record = json.loads((out / "convergence.json").read_text())["provenance"]
+    assert "sensitivity" in record["command"] and record["parameters"] == "default"  # the spec fixes none
 
 
 @pytest.mark.parametrize(

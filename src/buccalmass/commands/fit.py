@@ -87,8 +87,9 @@ def run(
 
     from ..io import write_png
     from ..plotting.fit import plot_fit
+    from ..provenance import provenance
 
-    report = result.to_json()
+    report = {**result.to_json(), "provenance": provenance(base)}
     overrides = _overrides(result)
     figure = plot_fit(result)
     with atomic_directory(out) as tmp:

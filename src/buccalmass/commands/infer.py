@@ -115,8 +115,9 @@ def run(
 
     from ..io import write_png
     from ..plotting.infer import plot_infer
+    from ..provenance import provenance
 
-    report = result.to_json()
+    report = {**result.to_json(), "provenance": provenance(base)}
     figure = plot_infer(result)
     stim = result.stimulus
     with atomic_directory(out) as tmp:

@@ -41,6 +41,7 @@ def run(
     """
     from ..errors import InputError
     from ..io import atomic_path, atomic_write_text
+    from ..provenance import provenance
     from ..sweeps import sensitivity as sa
     from ..sweeps.run import plan_sweep, run_sweep
     from ..sweeps.spec import load_spec
@@ -66,7 +67,8 @@ def run(
     atomic_write_text(out / "indices.json", json.dumps(result["indices"], indent=2) + "\n")
     note = sa.convergence_note(spec, result)
     convergence = {"method": method, "n": n, "n_half": n // 2, "runs": spec.n_members, "conf_level": sa.CONF_LEVEL,
-                   "bootstrap_resamples": sa.RESAMPLES, "half": result["half"], "note": note, "skipped": result["skipped"]}
+                   "bootstrap_resamples": sa.RESAMPLES, "half": result["half"], "note": note, "skipped": result["skipped"],
+                   "provenance": provenance(spec.base_parameters())}
     atomic_write_text(out / "convergence.json", json.dumps(convergence, indent=2) + "\n")
     rows = sa.to_rows(spec, result)
     atomic_write_text(out / "indices.csv", pd.DataFrame(rows).to_csv(index=False, float_format="%.6g"))
